@@ -43,7 +43,7 @@ fn bench_calibration(c: &mut Criterion) {
 
 criterion_group!(benches, bench_repetition, bench_calibration);
 
-/// `AANLAB_CALLGRIND=<exo|fes|hybrid|calibration>:<runs>` runs that many repetitions (or
+/// `AANLAB_CALLGRIND=<exo|fes|hybrid|calibration|bench>:<runs>` runs that many repetitions (or
 /// calibration sweeps) of the benched session without criterion and exits: for instruction counts
 /// with `valgrind --tool=callgrind` (run once with 0 runs and subtract the set-up cost).
 fn callgrind_mode() -> bool {
@@ -53,6 +53,8 @@ fn callgrind_mode() -> bool {
     let spec = match name {
         "exo" => repetition_spec(Condition::Exo),
         "fes" => repetition_spec(Condition::Fes),
+        // the session `aanlab bench` times: subject 6, hybrid, calibration + 5 flexions + post-test
+        "bench" => ElbowSessionSpec::for_study(0, 5, Condition::Hybrid, 5),
         "calibration" => {
             let mut spec = ElbowSessionSpec::for_study(0, 5, Condition::Hybrid, 0);
             spec.post_test = false;

@@ -16,6 +16,7 @@
 #![warn(missing_docs)]
 
 pub mod elbow;
+pub mod elementary;
 pub mod error;
 pub mod gait;
 pub mod math;

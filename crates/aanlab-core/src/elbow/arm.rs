@@ -40,6 +40,7 @@
 //! - range of motion θ ∈ [0°, 145°] (normal active elbow flexion range ≈ 0–145°, e.g. Soucie et
 //!   al. 2011, Haemophilia 17:500); end-stop scale c = 0.5 N·m, width w = 0.05 rad — *chosen*, so
 //!   that gravity alone lets the relaxed arm hang about 2.5° past the stop point.
+use crate::elementary;
 use crate::error::{in_range, non_negative, positive, ParamError};
 
 /// Standard gravity, m/s².
@@ -161,7 +162,7 @@ impl ArmParams {
         positive("arm.end_stop_width_rad", spec.end_stop_width_rad, "> 0 rad")?;
         in_range("arm.end_stop_damping_s_per_rad", spec.end_stop_damping_s_per_rad, 0.0, 100.0, "in [0, 100] s/rad")?;
         in_range("arm.substeps", spec.substeps as f64, 1.0, 1000.0, "an integer in [1, 1000]")?;
-        let exp_span = libm::exp(-(spec.theta_max_rad - spec.theta_min_rad) / spec.end_stop_width_rad);
+        let exp_span = elementary::exp(-(spec.theta_max_rad - spec.theta_min_rad) / spec.end_stop_width_rad);
         let inv_width = 1.0 / spec.end_stop_width_rad;
         let mgl = spec.mass_kg * spec.gravity_m_per_s2 * spec.lc_m;
         let inv_inertia = 1.0 / spec.inertia_kg_m2;
@@ -183,7 +184,7 @@ impl ArmParams {
     /// Gravity torque magnitude term of E-Eq 2.2: `m g lc sin θ`, N·m (the torque needed to hold θ).
     pub fn gravity_torque(&self, theta_rad: f64) -> f64 {
         let s = &self.spec;
-        s.mass_kg * s.gravity_m_per_s2 * s.lc_m * libm::sin(theta_rad)
+        s.mass_kg * s.gravity_m_per_s2 * s.lc_m * elementary::sin(theta_rad)
     }
 
     /// Inverse dynamics, E-Eq 2.2: `τ_ref^tot = I θ̈ + m g lc sin θ`, N·m (passive joint ignored, as in the thesis).
@@ -211,40 +212,41 @@ impl ArmParams {
 
     /// End-stop torque with Hunt–Crossley damping (see the module docs): each stop's elastic term
     /// times max(0, 1 + β·(rate of penetration)), N·m. Equals [`Self::end_stop_torque`] at θ̇ = 0
-    /// or β = 0.
+    /// or β = 0 (the factors are then exactly 1).
     #[inline]
     pub fn end_stop_torque_damped(&self, theta_rad: f64, theta_dot_rad_per_s: f64) -> f64 {
         let s = &self.spec;
-        let beta = s.end_stop_damping_s_per_rad;
-        if beta == 0.0 || theta_dot_rad_per_s == 0.0 {
-            return self.end_stop_torque(theta_rad);
-        }
-        if s.end_stop_torque_nm == 0.0 {
-            return 0.0;
-        }
         let (e_lo, e_hi) = self.end_stop_exponentials(theta_rad);
         // penetration rates: −θ̇ into the lower stop, +θ̇ into the upper one
-        let f_lo = (1.0 - beta * theta_dot_rad_per_s).max(0.0);
-        let f_hi = (1.0 + beta * theta_dot_rad_per_s).max(0.0);
+        let bv = s.end_stop_damping_s_per_rad * theta_dot_rad_per_s;
+        let f_lo = (1.0 - bv).max(0.0);
+        let f_hi = (1.0 + bv).max(0.0);
         s.end_stop_torque_nm * (e_lo * f_lo - e_hi * f_hi)
     }
 
     /// (e^{x_lo}, e^{x_hi}) of the end stops (bounded continuation beyond the cap, 0 far away).
+    /// One exponential per call: x_lo + x_hi = −(θ_max − θ_min)/w is constant, so where both
+    /// matter the farther one is e^{−span/w} divided by the nearer one (equal up to rounding).
     #[inline]
     fn end_stop_exponentials(&self, theta_rad: f64) -> (f64, f64) {
         let s = &self.spec;
         let lo = (s.theta_min_rad - theta_rad) * self.inv_width;
         let hi = (theta_rad - s.theta_max_rad) * self.inv_width;
-        if lo >= -40.0 && hi >= -40.0 && lo <= END_STOP_MAX_EXPONENT && hi <= END_STOP_MAX_EXPONENT {
-            let e_hi = libm::exp(hi);
-            return (self.exp_span / e_hi, e_hi);
-        }
-        (bounded_exp(lo), bounded_exp(hi))
+        let (near, far) = if lo >= hi { (lo, hi) } else { (hi, lo) };
+        let e_near = bounded_exp(near);
+        let e_far = if far < -40.0 {
+            0.0 // e^-40 ≈ 4e-18: no contribution (and no division)
+        } else if near <= END_STOP_MAX_EXPONENT {
+            self.exp_span / e_near
+        } else {
+            bounded_exp(far)
+        };
+        if lo >= hi { (e_near, e_far) } else { (e_far, e_near) }
     }
 
     /// Angular acceleration θ̈ (rad/s²) of E-Eq 2.9 under a total applied torque (N·m).
     pub fn acceleration(&self, theta_rad: f64, theta_dot_rad_per_s: f64, applied_torque_nm: f64) -> f64 {
-        self.acceleration_sin(theta_rad, libm::sin(theta_rad), theta_dot_rad_per_s, applied_torque_nm)
+        self.acceleration_sin(theta_rad, elementary::sin(theta_rad), theta_dot_rad_per_s, applied_torque_nm)
     }
 
     /// [`Self::acceleration`] with `sin_theta = sin(theta_rad)` given.
@@ -265,7 +267,7 @@ impl ArmParams {
     pub fn energy(&self, state: &ArmState) -> f64 {
         let s = &self.spec;
         0.5 * s.inertia_kg_m2 * state.theta_dot_rad_per_s * state.theta_dot_rad_per_s
-            + s.mass_kg * s.gravity_m_per_s2 * s.lc_m * (1.0 - libm::cos(state.theta_rad))
+            + s.mass_kg * s.gravity_m_per_s2 * s.lc_m * (1.0 - elementary::cos(state.theta_rad))
     }
 
     /// Small-angle pendulum period `2π sqrt(I / (m g lc))`, s (undamped, no end-stops).
@@ -281,10 +283,10 @@ fn bounded_exp(x: f64) -> f64 {
         // e^-40 ≈ 4e-18: far from the stop, skip the exponential (speed), error below 1e-17 c
         0.0
     } else if x <= END_STOP_MAX_EXPONENT {
-        libm::exp(x)
+        elementary::exp(x)
     } else {
         // C¹ linear continuation: bounded stiffness, still strongly restoring.
-        libm::exp(END_STOP_MAX_EXPONENT) * (1.0 + (x - END_STOP_MAX_EXPONENT))
+        elementary::exp(END_STOP_MAX_EXPONENT) * (1.0 + (x - END_STOP_MAX_EXPONENT))
     }
 }
 
@@ -329,7 +331,7 @@ impl ArmInput {
 /// Advance the arm by `dt_s` under `input` (zero-order hold). Allocation-free. Non-finite input
 /// torques are treated as 0 so the plant state stays finite (the supervisor deals with the fault).
 pub fn step(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s: f64) {
-    step_sin(params, state, input, dt_s, libm::sin(state.theta_rad));
+    step_sin(params, state, input, dt_s, elementary::sin(state.theta_rad));
 }
 
 /// [`step`] with sin θ of the current angle supplied by the caller (a loop that already has it

@@ -64,6 +64,7 @@
 //! by Ziegler–Nichols without reporting values), the anchor geometry of P(θ), safety limits.
 // `!(x > 0.0)` is deliberately true for NaN: non-finite inputs take the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+use crate::elementary;
 use crate::elbow::fes_charge::{clamp_pw_us, FesCurve, PW_LIMIT_US};
 use crate::elbow::intention::{IntentionDetector, IntentionParams};
 use crate::error::{in_range, non_negative, positive, ParamError};
@@ -661,7 +662,7 @@ impl ElbowControllerParams {
     /// Dynamic Arm Module, E-Eq 2.2: τ_ref^tot = I·θ̈ + m·g·l_c·sin θ (N·m).
     #[inline]
     pub fn arm_torque_nm(&self, theta_rad: f64, theta_ddot_rad_s2: f64) -> f64 {
-        self.arm_torque_sin_nm(libm::sin(theta_rad), theta_ddot_rad_s2)
+        self.arm_torque_sin_nm(elementary::sin(theta_rad), theta_ddot_rad_s2)
     }
 
     /// [`Self::arm_torque_nm`] from sin θ.
@@ -693,7 +694,7 @@ impl ElbowControllerParams {
     /// cable length L = |A − B|, P = −dL/dθ = (A − B)·dB/dθ / L (shortening per radian of flexion).
     #[inline]
     pub fn moment_arm_m(&self, theta_rad: f64) -> f64 {
-        let (s, c) = (libm::sin(theta_rad), libm::cos(theta_rad));
+        let (s, c) = (elementary::sin(theta_rad), elementary::cos(theta_rad));
         let (rp, hp, rd, hd) = (self.anchor_prox_along_m, self.anchor_prox_offset_m, self.anchor_dist_along_m, self.anchor_dist_offset_m);
         let bx = rd * s + hd * c;
         let by = -rd * c + hd * s;
@@ -709,7 +710,7 @@ impl ElbowControllerParams {
 
     /// Cable length between the anchors L(θ) (m) — the geometry behind [`Self::moment_arm_m`].
     pub fn cable_length_m(&self, theta_rad: f64) -> f64 {
-        let (s, c) = (libm::sin(theta_rad), libm::cos(theta_rad));
+        let (s, c) = (elementary::sin(theta_rad), elementary::cos(theta_rad));
         let bx = self.anchor_dist_along_m * s + self.anchor_dist_offset_m * c;
         let by = -self.anchor_dist_along_m * c + self.anchor_dist_offset_m * s;
         let (dx, dy) = (self.anchor_prox_offset_m - bx, self.anchor_prox_along_m - by);
@@ -728,12 +729,13 @@ pub fn min_jerk(theta_i: f64, theta_f: f64, duration_s: f64, t_s: f64) -> (f64, 
     if t_s >= duration_s {
         return (theta_f, 0.0, 0.0);
     }
-    let x = t_s / duration_s;
+    let inv_d = 1.0 / duration_s; // one division per call (a 1 kHz loop calls this every tick)
+    let x = t_s * inv_d;
     let x2 = x * x;
     let x3 = x2 * x;
     let s = x3 * (10.0 - 15.0 * x + 6.0 * x2);
-    let sd = 30.0 * x2 * (1.0 - 2.0 * x + x2) / duration_s;
-    let sdd = 60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) / (duration_s * duration_s);
+    let sd = 30.0 * x2 * (1.0 - 2.0 * x + x2) * inv_d;
+    let sdd = 60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) * (inv_d * inv_d);
     (theta_i + d * s, d * sd, d * sdd)
 }
 
@@ -870,6 +872,36 @@ pub struct ElbowController {
     /// sin θ, L(θ), P(θ) of this step's measured angle, computed once per step (the supervisor, the
     /// estimator and the Break references all need them).
     memo: ThetaMemo,
+    /// Per-tick constants derived from `params` once (divisions taken out of the 1 kHz step).
+    k: StepConsts,
+}
+
+/// Constants of [`ElbowController::step`] derived from the parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepConsts {
+    /// dt/(τ + dt) of the load-cell, θ̈ and admittance (K_d) first-order filters.
+    lc_alpha: f64,
+    acc_alpha: f64,
+    adm_alpha: f64,
+    /// 1/dt, 1/r_pulley.
+    inv_dt: f64,
+    inv_pulley: f64,
+    /// Anti-windup bound of the admittance integrator, ω_max/K_i (N·m·s).
+    adm_integral_limit: f64,
+}
+
+impl StepConsts {
+    fn of(p: &ElbowControllerParams) -> Self {
+        let dt = p.dt_s;
+        Self {
+            lc_alpha: dt / (p.load_cell_filter_tau_s + dt),
+            acc_alpha: dt / (p.accel_filter_tau_s + dt),
+            adm_alpha: dt / (p.kd_s + dt),
+            inv_dt: 1.0 / dt,
+            inv_pulley: 1.0 / p.pulley_radius_m,
+            adm_integral_limit: if p.ki_rad_s2_per_nm > 0.0 { p.motor_velocity_max_rad_s / p.ki_rad_s2_per_nm } else { 0.0 },
+        }
+    }
 }
 
 /// Extension-phase values read by the state machine each tick.
@@ -966,7 +998,8 @@ impl ElbowController {
             intention,
         };
         let memo = ThetaMemo { theta: f64::NAN, sin: f64::NAN, len: f64::NAN, arm: f64::NAN };
-        Ok(Self { params, condition, curve, state, memo })
+        let k = StepConsts::of(&params);
+        Ok(Self { params, condition, curve, state, memo, k })
     }
 
     fn initial_gain(p: &ElbowControllerParams, c: Condition) -> f64 {
@@ -1124,7 +1157,7 @@ impl ElbowController {
         }
         // persistent slack while the exosuit should pull: filtered tension low for
         // `slack_duration_s` and the motor reeled in `slack_excess_m` more than the arm took up
-        s.lc_filt += dt / (p.load_cell_filter_tau_s + dt) * (o.load_cell_n - s.lc_filt);
+        s.lc_filt += self.k.lc_alpha * (o.load_cell_n - s.lc_filt);
         let len = if self.memo.theta.to_bits() == o.theta_rad.to_bits() { self.memo.len } else { p.cable_length_m(o.theta_rad) };
         if s.tau_ref_exo_nm > p.slack_min_ref_nm && s.lc_filt < p.slack_force_n {
             if s.slack_t_s == 0.0 {
@@ -1148,13 +1181,13 @@ impl ElbowController {
         let p = &self.params;
         let dt = p.dt_s;
         let s = &mut self.state;
-        let alpha = dt / (p.accel_filter_tau_s + dt);
+        let alpha = self.k.acc_alpha;
         if !s.has_prev {
             s.v_filt = o.theta_dot_rad_s;
         }
         let v_prev = s.v_filt;
         s.v_filt += alpha * (o.theta_dot_rad_s - s.v_filt);
-        let a_raw = if s.has_prev { (s.v_filt - v_prev) / dt } else { 0.0 };
+        let a_raw = if s.has_prev { (s.v_filt - v_prev) * self.k.inv_dt } else { 0.0 };
         s.prev_theta_dot = o.theta_dot_rad_s;
         s.has_prev = true;
         s.theta_ddot_est_rad_s2 += alpha * (a_raw - s.theta_ddot_est_rad_s2);
@@ -1169,10 +1202,10 @@ impl ElbowController {
         let (arm, sin) = if m.theta.to_bits() == o.theta_rad.to_bits() {
             (m.arm, m.sin)
         } else {
-            (p.moment_arm_m(o.theta_rad), libm::sin(o.theta_rad))
+            (p.moment_arm_m(o.theta_rad), elementary::sin(o.theta_rad))
         };
         s.tau_m_exo_nm = arm * o.load_cell_n; // E-Eq 2.4
-        s.cable_ff_rad_s = arm * o.theta_dot_rad_s / p.pulley_radius_m;
+        s.cable_ff_rad_s = arm * o.theta_dot_rad_s * self.k.inv_pulley;
         s.tau_m_fes_nm = p.arm_torque_sin_nm(sin, 0.0) - s.tau_m_exo_nm; // E-Eq 2.10
     }
 
@@ -1221,7 +1254,7 @@ impl ElbowController {
     }
 
     fn set_refs(&mut self, theta: f64, theta_dot: f64, theta_ddot: f64, gain_fes: f64) {
-        let sin = if self.memo.theta.to_bits() == theta.to_bits() { self.memo.sin } else { libm::sin(theta) };
+        let sin = if self.memo.theta.to_bits() == theta.to_bits() { self.memo.sin } else { elementary::sin(theta) };
         let tau = self.params.arm_torque_sin_nm(sin, theta_ddot); // E-Eq 2.2
         let s = &mut self.state;
         s.theta_d_rad = theta;
@@ -1409,7 +1442,7 @@ impl ElbowController {
         let e = s.tau_ref_exo_nm - s.tau_m_exo_nm;
         s.adm_integral += e * dt;
         if p.ki_rad_s2_per_nm > 0.0 {
-            let lim = p.motor_velocity_max_rad_s / p.ki_rad_s2_per_nm;
+            let lim = self.k.adm_integral_limit;
             s.adm_integral = s.adm_integral.clamp(-lim, lim);
         } else {
             s.adm_integral = 0.0;
@@ -1426,7 +1459,7 @@ impl ElbowController {
             s.adm_integral = s.adm_integral.min(0.0);
         }
         let u = p.kp_rad_s_per_nm * e + p.ki_rad_s2_per_nm * s.adm_integral;
-        s.adm_w += dt / (p.kd_s + dt) * (u - s.adm_w);
+        s.adm_w += self.k.adm_alpha * (u - s.adm_w);
         let mut w = s.adm_w + p.velocity_ff_gain * s.cable_ff_rad_s;
         w = w.clamp(-p.motor_velocity_max_rad_s, p.motor_velocity_max_rad_s);
         if slack {
@@ -1460,7 +1493,7 @@ impl ElbowController {
         let ev = events;
         let (sn, cs) = match trig_hint {
             Some((th, s, c)) if th.to_bits() == obs.theta_rad.to_bits() => (s, c),
-            _ => libm::sincos(obs.theta_rad),
+            _ => elementary::sin_cos(obs.theta_rad),
         };
         let (len, arm) = self.params.geometry_sc(sn, cs);
         self.memo = ThetaMemo { theta: obs.theta_rad, sin: sn, len, arm };

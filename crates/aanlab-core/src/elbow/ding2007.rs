@@ -65,6 +65,7 @@
 //!   RV98's normalised activation: recruitment `g λ` (capped at 1) times `CN/(Km + CN)`.
 //!   Defaults μmin = 0.2, Tfat = 30 s, Trec = 50 s are RV98's, as used by cocofest's
 //!   `VeltinkRienerModelPulseIntensityWithFatigue`.
+use crate::elementary;
 use crate::error::{in_range, non_negative, positive, ParamError};
 
 /// All parameters of the muscle model, SI units, plain data. Validate with [`Ding2007Params::new`].
@@ -279,7 +280,7 @@ impl Ding2007Params {
     /// D07 pulse-width recruitment factor g(PW) ∈ [0, 1): 0 at or below pd0, never negative.
     pub fn pw_factor(&self, width_s: f64) -> f64 {
         if width_s > self.spec.pd0_s {
-            1.0 - libm::exp(-(width_s - self.spec.pd0_s) / self.spec.pdt_s)
+            1.0 - elementary::exp(-(width_s - self.spec.pd0_s) / self.spec.pdt_s)
         } else {
             0.0
         }
@@ -301,7 +302,7 @@ impl Ding2007Params {
     /// R_i = 1 + (R0 - 1) exp(-Δt/τc) for an inter-pulse interval Δt (s); 1 for the first pulse (Δt = ∞).
     pub fn r_i(&self, km: f64, interval_s: f64) -> f64 {
         if interval_s.is_finite() {
-            1.0 + (self.r0(km) - 1.0) * libm::exp(-interval_s / self.spec.tau_c_s)
+            1.0 + (self.r0(km) - 1.0) * elementary::exp(-interval_s / self.spec.tau_c_s)
         } else {
             1.0
         }
@@ -435,6 +436,10 @@ pub struct AdvanceConsts {
     h_over_tc: f64,
     inv_t_fat: f64,
     inv_t_rec: f64,
+    /// h/2, h/6 of the RK4 stages and 1/τ1_rest (F's decay rate at CN = 0).
+    h_half: f64,
+    h_sixth: f64,
+    inv_tau1_rest: f64,
 }
 
 /// Below this, S and CN count as zero for [`advance_with`]'s decay mode (and the session's idle
@@ -448,13 +453,16 @@ impl AdvanceConsts {
         let sp = &params.spec;
         Self {
             h: h_s,
-            e_half: libm::exp(-(0.5 * h_s) / tc),
-            e_full: libm::exp(-h_s / tc),
-            e_tau1: libm::exp(-h_s / sp.tau1_rest_s),
-            e_rec: libm::exp(-h_s / sp.fitness_t_rec_s),
+            e_half: elementary::exp(-(0.5 * h_s) / tc),
+            e_full: elementary::exp(-h_s / tc),
+            e_tau1: elementary::exp(-h_s / sp.tau1_rest_s),
+            e_rec: elementary::exp(-h_s / sp.fitness_t_rec_s),
             h_over_tc: h_s / tc,
             inv_t_fat: 1.0 / sp.fitness_t_fat_s,
             inv_t_rec: 1.0 / sp.fitness_t_rec_s,
+            h_half: 0.5 * h_s,
+            h_sixth: h_s / 6.0,
+            inv_tau1_rest: 1.0 / sp.tau1_rest_s,
         }
     }
 
@@ -478,7 +486,7 @@ pub fn advance(params: &Ding2007Params, state: &mut Ding2007State, dt_s: f64) {
 ///
 /// While the Ding 2003 fatigue rates are off (`fatigue_rate_scale = 0`) and A, τ1, Km sit at their
 /// rested values their derivatives are exactly zero, so only F and μ are integrated (the same
-/// arithmetic for those two; the result is bit-identical). If moreover S and CN are negligible
+/// RK4 for those two, with precomputed reciprocals: equal to the 5-state RK4 up to rounding). If moreover S and CN are negligible
 /// (< [`CN_NEGLIGIBLE`], i.e. ≳ 0.3 s after the last pulse) the equations reduce to
 /// dF/dt = −F/τ1 and dμ/dt = (1 − μ)/T_rec, advanced by their exact solutions
 /// (F ← F e^{-h/τ1}, 1 − μ ← (1 − μ) e^{-h/T_rec}) instead of RK4 (which agrees with them to
@@ -506,10 +514,18 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         let fit = p.fitness_enabled;
         let (inv_t_fat, inv_t_rec) = (k.inv_t_fat, k.inv_t_rec);
         // x = CN/(Km + CN) and 1/(τ1 + τ2 x) depend on CN only: once per distinct CN (the two
-        // midpoint stages share theirs)
+        // midpoint stages share theirs). With κ = Km + CN and D = τ1 κ + τ2 CN both come from one
+        // division: x = CN·D/(κD), 1/(τ1 + τ2 x) = κ/D = κ²/(κD).
+        let inv_tau1 = k.inv_tau1_rest; // τ1 is at rest in this branch
         let xd = |cn: f64| -> (f64, f64) {
-            let x = if cn > 0.0 { cn / (km + cn) } else { 0.0 };
-            (x, 1.0 / (tau1 + p.tau2_s * x))
+            if cn > 0.0 {
+                let kappa = km + cn;
+                let d = tau1 * kappa + p.tau2_s * cn;
+                let q = 1.0 / (kappa * d);
+                (cn * d * q, kappa * kappa * q)
+            } else {
+                (0.0, inv_tau1)
+            }
         };
         let rhs2 = |(x, inv_d): (f64, f64), f: f64, mu: f64| -> (f64, f64) {
             let a_eff = if a > 0.0 { a_d * mu } else { 0.0 };
@@ -525,12 +541,13 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         let (x0, x_mid, x_end) = (xd(cn0), xd(cn_mid), xd(cn_end));
         let (f0, mu0) = (state.force_n, state.fitness);
         let (k1f, k1m) = rhs2(x0, f0, mu0);
-        let (k2f, k2m) = rhs2(x_mid, f0 + 0.5 * h * k1f, mu0 + 0.5 * h * k1m);
-        let (k3f, k3m) = rhs2(x_mid, f0 + 0.5 * h * k2f, mu0 + 0.5 * h * k2m);
+        let h2 = k.h_half;
+        let (k2f, k2m) = rhs2(x_mid, f0 + h2 * k1f, mu0 + h2 * k1m);
+        let (k3f, k3m) = rhs2(x_mid, f0 + h2 * k2f, mu0 + h2 * k2m);
         let (k4f, k4m) = rhs2(x_end, f0 + h * k3f, mu0 + h * k3m);
-        let fnew = f0 + h / 6.0 * (k1f + 2.0 * k2f + 2.0 * k3f + k4f);
+        let fnew = f0 + k.h_sixth * (k1f + 2.0 * k2f + 2.0 * k3f + k4f);
         state.force_n = if fnew > 0.0 { fnew } else { 0.0 };
-        state.fitness = mu0 + h / 6.0 * (k1m + 2.0 * k2m + 2.0 * k3m + k4m);
+        state.fitness = mu0 + k.h_sixth * (k1m + 2.0 * k2m + 2.0 * k3m + k4m);
     } else {
         let y = [state.force_n, state.a_n_per_s, state.tau1_s, state.km, state.fitness];
         let k1 = rhs(p, state.drive, cn0, y);

@@ -43,6 +43,7 @@
 //! - sheath friction μ = 0.1 over a total bend β = π rad (capstan law for Bowden cables, e.g.
 //!   Schiele et al. 2006, IROS, "Bowden cable actuator for force-feedback exoskeletons") — *chosen*.
 //! - load cell range 20 kg × g = 196.1 N (ZNLBM-1, E-Sec 2.1.1), noise σ = 0.2 N — *chosen*.
+use crate::elementary;
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::elbow::noise::Gauss;
 use crate::rng::Rng;
@@ -194,7 +195,7 @@ impl ExosuitParams {
 
     /// Proximal and distal anchor positions (m) in the upper-arm frame for elbow angle θ.
     pub fn anchors(&self, theta_rad: f64) -> ([f64; 2], [f64; 2]) {
-        self.anchors_sc(libm::sin(theta_rad), libm::cos(theta_rad))
+        self.anchors_sc(elementary::sin(theta_rad), elementary::cos(theta_rad))
     }
 
     /// [`Self::anchors`] from (sin θ, cos θ).
@@ -216,7 +217,7 @@ impl ExosuitParams {
 
     /// (L(θ), P(θ)) from one evaluation of the anchor geometry, m.
     pub fn geometry(&self, theta_rad: f64) -> (f64, f64) {
-        self.geometry_sc(libm::sin(theta_rad), libm::cos(theta_rad))
+        self.geometry_sc(elementary::sin(theta_rad), elementary::cos(theta_rad))
     }
 
     /// [`Self::geometry`] from (sin θ, cos θ).
@@ -341,15 +342,18 @@ pub fn motor_side_tension_n(params: &ExosuitParams, tension_n: f64, speed_rad_pe
     if tension_n == 0.0 {
         return tension_n; // slack or detached cable: nothing to scale (skips tanh and exp)
     }
-    let slip = libm::tanh(params.slip_gain * speed_rad_per_s);
-    tension_n * libm::exp(params.friction_exponent * slip)
+    // smoothed sign of the sheath slip, tanh(y) = 1 − 2/(1 + e^{2y}) (one exponential instead of
+    // libm's tanh; absolute error ≲ 2e-16, all the capstan ratio needs)
+    let y = params.slip_gain * speed_rad_per_s;
+    let slip = 1.0 - 2.0 / (1.0 + elementary::exp(2.0 * y));
+    tension_n * elementary::exp(params.friction_exponent * slip)
 }
 
 /// Advance motor and cable by `dt_s`. Allocation-free. Non-finite inputs are replaced by safe
 /// values (speed command 0, angle/velocity 0 for the geometry) so the plant stays finite.
 pub fn step(params: &ExosuitParams, state: &mut ExosuitState, input: &ExosuitInput, dt_s: f64) -> ExosuitOutput {
     let theta = if input.theta_rad.is_finite() { input.theta_rad } else { 0.0 };
-    step_sc(params, state, input, dt_s, libm::sincos(theta))
+    step_sc(params, state, input, dt_s, elementary::sin_cos(theta))
 }
 
 /// [`step`] with (sin θ, cos θ) of the input angle supplied by the caller (a loop that already has

@@ -19,6 +19,7 @@
 //! (`aanlab.elbow.calibration`, SciPy `curve_fit`).
 // `!(x > 0.0)` is deliberately true for NaN: non-finite inputs take the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+use crate::elementary;
 use crate::error::{in_range, positive, ParamError};
 
 /// Hard upper bound of every pulse width this crate commands (µs): the thesis' maximum PW
@@ -59,7 +60,7 @@ impl FesCurve {
         positive("fes_curve.b_per_us", b_per_us, "> 0 1/µs")?;
         positive("fes_curve.c", c, "> 0")?;
         in_range("fes_curve.pw_max_us", pw_max_us, 1e-9, PW_LIMIT_US, "0 < pw_max ≤ 500 µs")?;
-        let tau_max_nm = a_nm / (c + libm::exp(-b_per_us * pw_max_us));
+        let tau_max_nm = a_nm / (c + elementary::exp(-b_per_us * pw_max_us));
         Ok(Self { a_nm, b_per_us, c, pw_max_us, tau_max_nm })
     }
 
@@ -77,7 +78,7 @@ impl FesCurve {
     /// E-Eq 2.6: FES torque (N·m) elicited by a pulse width (µs).
     #[inline]
     pub fn torque_nm(&self, pw_us: f64) -> f64 {
-        self.a_nm / (self.c + libm::exp(-self.b_per_us * pw_us))
+        self.a_nm / (self.c + elementary::exp(-self.b_per_us * pw_us))
     }
 
     /// E-Eq 2.7, unclamped: the PW (µs) of a torque (N·m). Defined for
@@ -326,7 +327,7 @@ impl CalibrationSweep {
             }
             CalPhase::Stim => {
                 if theta_rad.is_finite() {
-                    let grav = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m * libm::sin(theta_rad);
+                    let grav = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m * elementary::sin(theta_rad);
                     let dyn_tau = p.arm_inertia_kgm2 * theta_ddot + grav;
                     if dyn_tau > self.max_tau {
                         self.max_tau = dyn_tau;

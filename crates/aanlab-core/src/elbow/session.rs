@@ -45,6 +45,7 @@
 //!
 //! Allocation-free: the loop allocates nothing; records go to an [`ElbowSink`](crate::elbow::session::ElbowSink) (the test
 //! `tests/elbow_session_no_alloc.rs` counts allocations).
+use crate::elementary;
 use crate::elbow::arm::{self, ArmInput, ArmParams, ArmState};
 use crate::elbow::controller::{Condition, ElbowController, ElbowControllerParams, ElbowObs, EventKind, Phase};
 use crate::elbow::ding2007::{self, AdvanceConsts, Ding2007Params, Ding2007Spec, Ding2007State, Pulse};
@@ -757,6 +758,8 @@ struct Plant {
     stim_since_cmd_s: f64,
     idle_s: f64,
     tick: u64,
+    /// `tick mod pulse_period_ticks`, kept as a wrapping counter (no 64-bit division per tick).
+    pulse_phase: u64,
     t_s: f64,
 }
 
@@ -808,11 +811,11 @@ pub fn fit_fes_curve(pw_us: &[f64], tau_nm: &[f64]) -> Option<(f64, f64, f64, f6
     let a0 = 1.02 * tmax * c0;
     let mut x = [libm::log(a0), libm::log(b0), libm::log(c0)];
     let cost = |x: &[f64; 3]| -> f64 {
-        let (a, b, c) = (libm::exp(x[0]), libm::exp(x[1]), libm::exp(x[2]));
+        let (a, b, c) = (elementary::exp(x[0]), elementary::exp(x[1]), elementary::exp(x[2]));
         let mut s = 0.0;
         for i in 0..n {
             if ok(i) {
-                let r = a / (c + libm::exp(-b * pw_us[i])) - tau_nm[i];
+                let r = a / (c + elementary::exp(-b * pw_us[i])) - tau_nm[i];
                 s += r * r;
             }
         }
@@ -821,14 +824,14 @@ pub fn fit_fes_curve(pw_us: &[f64], tau_nm: &[f64]) -> Option<(f64, f64, f64, f6
     let mut f = cost(&x);
     let mut lambda = 1e-3;
     for _ in 0..200 {
-        let (a, b, c) = (libm::exp(x[0]), libm::exp(x[1]), libm::exp(x[2]));
+        let (a, b, c) = (elementary::exp(x[0]), elementary::exp(x[1]), elementary::exp(x[2]));
         let mut jtj = [[0.0f64; 3]; 3];
         let mut jtr = [0.0f64; 3];
         for i in 0..n {
             if !ok(i) {
                 continue;
             }
-            let e = libm::exp(-b * pw_us[i]);
+            let e = elementary::exp(-b * pw_us[i]);
             let d = c + e;
             let model = a / d;
             let r = model - tau_nm[i];
@@ -874,7 +877,7 @@ pub fn fit_fes_curve(pw_us: &[f64], tau_nm: &[f64]) -> Option<(f64, f64, f64, f6
 }
 
 fn finish(x: [f64; 3], f: f64, count: usize) -> Option<(f64, f64, f64, f64)> {
-    let (a, b, c) = (libm::exp(x[0]), libm::exp(x[1]), libm::exp(x[2]));
+    let (a, b, c) = (elementary::exp(x[0]), elementary::exp(x[1]), elementary::exp(x[2]));
     if a.is_finite() && b.is_finite() && c.is_finite() && f.is_finite() {
         Some((a, b, c, libm::sqrt(f / count as f64)))
     } else {
@@ -991,7 +994,7 @@ impl ElbowSession {
         } else if theta_rad >= core::f64::consts::FRAC_PI_2 {
             r1
         } else {
-            r0 + (r1 - r0) * libm::sin(theta_rad)
+            r0 + (r1 - r0) * elementary::sin(theta_rad)
         }
     }
 
@@ -1070,7 +1073,7 @@ impl ElbowSession {
             }
         }
         let stim_on = pl.stim_pw_us > 0.0;
-        let pulse = if stim_on && pl.tick % self.pulse_period_ticks == 0 {
+        let pulse = if stim_on && pl.pulse_phase == 0 {
             Pulse::new(pl.stim_pw_us * 1e-6, self.current_amp).ok()
         } else {
             None
@@ -1135,11 +1138,15 @@ impl ElbowSession {
             external_torque_nm: spasm_nm,
         };
         arm::step_sin(&self.arm, &mut pl.arm, &input, dt, pl.sc.0);
-        // without the exosuit (calibration, rest, post-test) only sin θ is read: `libm::sin` is
-        // bit-identical to `libm::sincos(θ).0` (same kernels) and skips the cosine; cos θ is
+        // without the exosuit (calibration, rest, post-test) only sin θ is read: `elementary::sin`
+        // is bit-identical to `elementary::sin_cos(θ).0` (same kernels) and skips the cosine; cos θ is
         // refreshed when the exosuit is donned (see `run`)
-        pl.sc = if motor.is_some() { libm::sincos(pl.arm.theta_rad) } else { (libm::sin(pl.arm.theta_rad), f64::NAN) };
+        pl.sc = if motor.is_some() { elementary::sin_cos(pl.arm.theta_rad) } else { (elementary::sin(pl.arm.theta_rad), f64::NAN) };
         pl.tick += 1;
+        pl.pulse_phase += 1;
+        if pl.pulse_phase == self.pulse_period_ticks {
+            pl.pulse_phase = 0;
+        }
         pl.t_s = pl.tick as f64 * dt;
         (tau_fes, pulse.is_some(), so)
     }
@@ -1208,11 +1215,12 @@ impl ElbowSession {
             emg: EmgState::new(emg_seed),
             emg_out: emg::EmgOutput::default(),
             subj: SubjectState::new(subj_seed),
-            sc: libm::sincos(theta0),
+            sc: elementary::sin_cos(theta0),
             stim_pw_us: 0.0,
             stim_since_cmd_s: 0.0,
             idle_s: 0.0,
             tick: 0,
+            pulse_phase: 0,
             t_s: 0.0,
         };
         let mut summary = ElbowSummary {
@@ -1291,7 +1299,7 @@ impl ElbowSession {
         // FES condition: "the exosuit cable was slack and the motor turned off" (E-Sec 3.1)
         pl.exo.cable_detached = !motor_on;
         pl.exo_out = ExosuitOutput::default();
-        pl.sc = libm::sincos(pl.arm.theta_rad);
+        pl.sc = elementary::sin_cos(pl.arm.theta_rad);
         let t0 = pl.t_s;
         summary.t_trial_start_s = t0;
         let t0_ctl = ctl.state().t_s;

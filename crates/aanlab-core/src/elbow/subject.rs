@@ -37,6 +37,7 @@
 //! - inter-subject variability: median-1 log-normal scale factors of muscle strength (σ 0.25),
 //!   fatigue rate (σ 0.30), EMG amplitude (σ 0.30) and EMG baseline (σ 0.30), clipped to [0.5, 2];
 //!   the FES session applies the muscle factors to the Ding 2007 model (A_rest, fatigue rates).
+use crate::elementary;
 use crate::elbow::arm::ArmParams;
 use crate::elbow::emg::{EmgParams, EmgSpec};
 use crate::error::{in_range, non_negative, positive, ParamError};
@@ -143,7 +144,7 @@ pub struct SubjectSpec {
 }
 
 fn lognormal(rng: &mut Rng, sd: f64) -> f64 {
-    libm::exp(sd * rng.normal()).clamp(0.5, 2.0)
+    elementary::exp(sd * rng.normal()).clamp(0.5, 2.0)
 }
 
 impl SubjectSpec {
@@ -199,7 +200,7 @@ pub const TONE_UPDATE_S: f64 = 0.010;
 
 #[inline]
 fn ou_constants(spec: &SubjectSpec, dt_s: f64) -> (f64, f64) {
-    let a = libm::exp(-dt_s / spec.tone_time_constant_s);
+    let a = elementary::exp(-dt_s / spec.tone_time_constant_s);
     (a, spec.tone_torque_sd_nm * libm::sqrt(1.0 - a * a))
 }
 
@@ -310,7 +311,7 @@ pub fn begin_attempt(params: &SubjectParams, state: &mut SubjectState, level: In
         IntentLevel::Deg60 => s.target_ratio_60,
         IntentLevel::Deg90 => s.target_ratio_90,
     };
-    let r = aim * libm::exp(s.ratio_log_sd * state.rng.normal());
+    let r = aim * elementary::exp(s.ratio_log_sd * state.rng.normal());
     let rest = params.resting_emg_uv();
     let u_plateau = params.emg.activation_for_rms(r * rest);
     let extra = (u_plateau - s.tone_activation).max(0.0);
