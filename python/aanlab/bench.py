@@ -6,6 +6,8 @@ Comparisons (one printed line each)::
     gait-pyloop  aanlab 150 ns/step  mujoco 9000 ns/step  ratio 60.0x
     study  1 core 0.410 s  2 cores 0.230 s  speed-up 1.78x  (18 sessions, 1080000 ticks)
     elbow  aanlab … ns/sim-ms  mujoco … ns/sim-ms  ratio …x
+    elbow-reps  aanlab … ns/sim-ms  mujoco … ns/sim-ms  ratio …x
+    elbow-study  1 core 1.00 s  (18 sessions, 8130000 ticks)
 
 - ``gait``: one closed-loop gait session of the Rust core (controller + virtual subject + leg +
   treadmill contact + supervisor, hybrid AAN, subject ``able1``, no tick recording) for
@@ -23,6 +25,12 @@ Comparisons (one printed line each)::
 - ``elbow``: from :func:`aanlab.elbow.session.bench_elbow` (written by the elbow study; it times
   its own closed loop and MuJoCo's MyoSuite elbow for the same simulated time and returns
   ``aanlab_ns_per_sim_ms``, ``mujoco_ns_per_sim_ms``); a "skipped" note when it is missing or fails.
+  The session is subject 6's hybrid session with 5 flexions, of which the 125-s calibration sweep
+  (exosuit off) is about two thirds.
+- ``elbow-reps``: the same, flexion repetitions only (every model and the whole controller run;
+  what the 30-repetition study mostly consists of), against the same MuJoCo timing.
+- ``elbow-study``: wall-clock of the simulations of the default ``elbow study`` (18 sessions of
+  30 flexions with calibrations and post-tests, no recording) on one core.
 
 Each timing is the best (minimum) of ``repeat`` runs. Wall-clock numbers depend on the machine and
 its load; they are reported, never asserted.
@@ -306,6 +314,18 @@ def run_bench(repeat: int = 3, cycles: int = 50, study: bool = True, elbow: bool
         echo(line)
         if c is not None:
             res["comparisons"].append({**asdict(c), "ratio": c.ratio})
+            reps = c.extra.get("reps_aanlab_ns_per_sim_ms")
+            if reps is not None:
+                cr = Comparison("elbow-reps", float(reps), c.mujoco_ns, "sim-ms",
+                                extra={"sim_s": c.extra.get("reps_sim_s")})
+                echo(format_comparison(cr))
+                res["comparisons"].append({**asdict(cr), "ratio": cr.ratio})
+            with _status(progress, "timing the elbow study on 1 core ..."):
+                from aanlab.elbow.session import bench_elbow_study
+
+                st = bench_elbow_study(repeats=repeat)
+            echo(f"elbow-study  1 core {st['wall_s']:.3f} s  ({st['sessions']} sessions, {st['ticks']} ticks)")
+            res["elbow_study"] = st
         else:
             res["elbow_note"] = line
     return res

@@ -25,7 +25,7 @@ import pandas as pd
 from aanlab import _core
 
 __all__ = ["CONDITIONS", "PHASES", "EVENT_KINDS", "FAULT_CODES", "SEGMENTS", "ElbowSessionResult", "session_spec",
-           "run_sessions", "run_session", "bench_elbow", "format_bench_line", "plot_phases", "myoelbow_xml_path"]
+           "run_sessions", "run_session", "bench_elbow", "bench_elbow_study", "format_bench_line", "plot_phases", "myoelbow_xml_path"]
 
 #: Conditions of E-Sec 3.1.
 CONDITIONS = ("exo", "fes", "hybrid")
@@ -217,21 +217,33 @@ def myoelbow_xml_path() -> Path:
 
 def bench_elbow(n_reps: int = 5, repeats: int = 3) -> dict[str, float]:
     """Time our elbow loop against MuJoCo stepping MyoSuite's ``myoelbow_1dof6muscles`` model for the
-    same simulated time, on one core; returns ns per simulated ms for each and the ratio.
+    same simulated time, on one core; returns ns per simulated ms for each and the ratios.
 
-    Ours: a hybrid session of subject 6 — calibration sweep, ``n_reps`` flexions, post-test — without
-    recording: the whole closed loop at 1 kHz (arm, Ding 2007 biceps, exosuit, EMG, subject,
-    controller, stimulator). MuJoCo: ``mj_step`` of the myo-sim model (6 muscles, 1 DoF) at its own
-    timestep (2 ms) with a constant excitation, the step loop inside MuJoCo's C code (``nstep``), for
-    the simulated duration of our session; physics only (no controller). Best of ``repeats``.
+    Ours, two measurements of subject 6 in the hybrid condition, without recording, the whole closed
+    loop at 1 kHz (arm, Ding 2007 biceps, exosuit, EMG, subject, controller, stimulator):
+
+    - a session: calibration sweep (125 s, exosuit off, about two thirds of the simulated time),
+      ``n_reps`` flexions and the post-test (keys ``aanlab_ns_per_sim_ms``, ``ratio``, ``sim_s``);
+    - the flexion repetitions alone (no calibration, no post-test; keys ``reps_*``): the part of
+      the loop where every model and the whole controller run, and what the 30-repetition study
+      mostly consists of.
+
+    MuJoCo: ``mj_step`` of the myo-sim model (6 muscles, 1 DoF) at its own timestep (2 ms) with a
+    constant excitation, the step loop inside MuJoCo's C code (``nstep``), for the simulated
+    duration of the session; physics only (no controller). Best of ``repeats``.
     """
     import mujoco  # test/bench extra
 
-    spec = session_spec(5, "hybrid", n_reps=n_reps, study_seed=0)
-    best_ours, ticks = float("inf"), 0
-    for _ in range(repeats):
-        ticks, wall = _core.elbow_time_sessions([spec], threads=1)
-        best_ours = min(best_ours, wall * 1e9 / ticks)  # 1 tick = 1 simulated ms
+    def ours(spec: dict[str, Any]) -> tuple[float, int]:
+        best, ticks = float("inf"), 0
+        for _ in range(repeats):
+            ticks, wall = _core.elbow_time_sessions([spec], threads=1)
+            best = min(best, wall * 1e9 / ticks)  # 1 tick = 1 simulated ms
+        return best, ticks
+
+    best_ours, ticks = ours(session_spec(5, "hybrid", n_reps=n_reps, study_seed=0))
+    best_reps, reps_ticks = ours(session_spec(5, "hybrid", n_reps=n_reps, study_seed=0, run_calibration=False,
+                                              post_test=False, fes_curve_abc=[0.107, 0.0168, 0.0148]))
     model = mujoco.MjModel.from_xml_path(str(myoelbow_xml_path()))
     data = mujoco.MjData(model)
     sim_s = ticks * 1e-3
@@ -245,7 +257,23 @@ def bench_elbow(n_reps: int = 5, repeats: int = 3) -> dict[str, float]:
         wall = time.perf_counter() - t0
         best_mj = min(best_mj, wall * 1e9 / (n * model.opt.timestep * 1e3))
     return {"aanlab_ns_per_sim_ms": best_ours, "mujoco_ns_per_sim_ms": best_mj, "ratio": best_mj / best_ours,
-            "sim_s": sim_s, "mujoco_timestep_s": float(model.opt.timestep)}
+            "sim_s": sim_s, "mujoco_timestep_s": float(model.opt.timestep),
+            "reps_aanlab_ns_per_sim_ms": best_reps, "reps_ratio": best_mj / best_reps, "reps_sim_s": reps_ticks * 1e-3}
+
+
+def bench_elbow_study(repeats: int = 3) -> dict[str, float]:
+    """Wall-clock of the simulations of the default ``aanlab elbow study`` (6 subjects × 3 conditions ×
+    30 flexions with calibrations and post-tests, no recording, figures and statistics aside) on
+    one core, best of ``repeats``: keys ``wall_s``, ``sessions``, ``ticks``."""
+    from aanlab.elbow.study import ElbowStudyConfig, study_session_spec
+
+    cfg = ElbowStudyConfig()
+    specs = [study_session_spec(cfg, subj, cond) for subj in cfg.subjects for cond in cfg.conditions]
+    best, ticks = float("inf"), 0
+    for _ in range(repeats):
+        ticks, wall = _core.elbow_time_sessions(specs, threads=1)
+        best = min(best, wall)
+    return {"wall_s": best, "sessions": len(specs), "ticks": ticks}
 
 
 def format_bench_line(r: Mapping[str, float]) -> str:

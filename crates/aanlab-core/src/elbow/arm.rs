@@ -344,6 +344,12 @@ pub fn step_sin(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s
     let h = dt_s / n as f64;
     let a0 = params.acceleration_sin(state.theta_rad, sin_theta, state.theta_dot_rad_per_s, tau);
     state.theta_ddot_rad_per_s2 = a0;
+    if n == 1 && params.spec.integrator == Integrator::SemiImplicitEuler {
+        // the default: one semi-implicit Euler step (the loop below with n = 1, without its set-up)
+        state.theta_dot_rad_per_s += dt_s * a0;
+        state.theta_rad += dt_s * state.theta_dot_rad_per_s;
+        return;
+    }
     for i in 0..n {
         match params.spec.integrator {
             Integrator::SemiImplicitEuler => {

@@ -137,6 +137,8 @@ pub struct ExosuitParams {
     inv_inertia: f64,
     friction_exponent: f64,
     slip_gain: f64,
+    /// 1/ω_no-load of the torque–speed limit.
+    inv_no_load_speed: f64,
 }
 
 impl Default for ExosuitParams {
@@ -175,7 +177,8 @@ impl ExosuitParams {
         let inv_inertia = 1.0 / j;
         let friction_exponent = spec.sheath_friction_coeff * spec.sheath_wrap_rad;
         let slip_gain = spec.pulley_radius_m / spec.sheath_slip_speed_m_per_s;
-        Ok(Self { spec, inertia_kg_m2: j, kp, ki, inv_inertia, friction_exponent, slip_gain })
+        let inv_no_load_speed = 1.0 / spec.no_load_speed_rad_per_s;
+        Ok(Self { spec, inertia_kg_m2: j, kp, ki, inv_inertia, friction_exponent, slip_gain, inv_no_load_speed })
     }
 
     /// The validated values.
@@ -243,7 +246,7 @@ impl ExosuitParams {
     pub fn torque_limit_nm(&self, speed_rad_per_s: f64, torque_sign: f64) -> f64 {
         let s = &self.spec;
         if torque_sign * speed_rad_per_s > 0.0 {
-            s.peak_torque_nm * (1.0 - libm::fabs(speed_rad_per_s) / s.no_load_speed_rad_per_s).max(0.0)
+            s.peak_torque_nm * (1.0 - libm::fabs(speed_rad_per_s) * self.inv_no_load_speed).max(0.0)
         } else {
             s.peak_torque_nm
         }
@@ -371,10 +374,9 @@ pub fn step_sc(params: &ExosuitParams, state: &mut ExosuitState, input: &Exosuit
     };
     let (l, p) = params.geometry_sc(sin_cos.0, sin_cos.1);
     let n = s.substeps.max(1);
-    let h = dt_s / n as f64;
     let mut out = ExosuitOutput { moment_arm_m: p, ..Default::default() };
-    let (mut tau_sum, mut t_arm_first, mut t_mot_first) = (0.0, 0.0, 0.0);
-    for i in 0..n {
+    // one motor/cable sub-step of length h; returns (τ_motor, T_arm, T_motor-side, stretch)
+    let substep = |state: &mut ExosuitState, h: f64| -> (f64, f64, f64, f64) {
         let w = state.motor_speed_rad_per_s;
         let stretch = l + s.pulley_radius_m * state.motor_angle_rad - state.cable_offset_m;
         // dL/dt = −P θ̇ (P = −dL/dθ)
@@ -398,18 +400,23 @@ pub fn step_sc(params: &ExosuitParams, state: &mut ExosuitState, input: &Exosuit
         let acc = (tau - s.output_damping_nm_s_per_rad * w - s.pulley_radius_m * t_mot) * params.inv_inertia;
         state.motor_speed_rad_per_s = w + h * acc;
         state.motor_angle_rad += h * state.motor_speed_rad_per_s;
-        if i == 0 {
-            t_arm_first = t_arm;
-            t_mot_first = t_mot;
-            out.stretch_m = stretch;
-            out.slack = stretch <= 0.0 || state.cable_detached;
+        (tau, t_arm, t_mot, stretch)
+    };
+    // the outputs are those of the first sub-step (the tensions acting over the arm's step)
+    let (tau0, t_arm_first, t_mot_first, stretch0) = if n == 1 { substep(state, dt_s) } else { substep(state, dt_s / n as f64) };
+    let mut tau_sum = tau0;
+    if n > 1 {
+        let h = dt_s / n as f64;
+        for _ in 1..n {
+            tau_sum += substep(state, h).0;
         }
-        tau_sum += tau;
     }
+    out.stretch_m = stretch0;
+    out.slack = stretch0 <= 0.0 || state.cable_detached;
     out.tension_n = t_arm_first;
     out.tension_motor_side_n = t_mot_first;
     out.elbow_torque_nm = t_arm_first * p;
-    out.motor_torque_nm = tau_sum / n as f64;
+    out.motor_torque_nm = if n == 1 { tau_sum } else { tau_sum / n as f64 };
     out.motor_speed_rad_per_s = state.motor_speed_rad_per_s;
     out.motor_power_w = out.motor_torque_nm * out.motor_speed_rad_per_s;
     let reading = match state.load_cell_stuck_n {

@@ -298,6 +298,13 @@ impl CalibrationSweep {
     /// Output: the PW (µs) to stimulate with during the next tick (0 at rest and when done).
     /// The exosuit must be off (motor disabled) for the whole sweep (E-Sec 2.2.5).
     pub fn step(&mut self, theta_rad: f64, theta_dot_rad_s: f64) -> f64 {
+        let sin = if theta_rad.is_finite() { elementary::sin(theta_rad) } else { f64::NAN };
+        self.step_sin(theta_rad, theta_dot_rad_s, sin)
+    }
+
+    /// [`Self::step`] with `sin_theta = sin(theta_rad)` supplied by a caller that already has it
+    /// (the session's plant keeps sin θ of the arm angle).
+    pub fn step_sin(&mut self, theta_rad: f64, theta_dot_rad_s: f64, sin_theta: f64) -> f64 {
         let p = self.params;
         let dt = p.dt_s;
         let theta_ddot = if self.has_prev && theta_dot_rad_s.is_finite() {
@@ -327,7 +334,7 @@ impl CalibrationSweep {
             }
             CalPhase::Stim => {
                 if theta_rad.is_finite() {
-                    let grav = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m * elementary::sin(theta_rad);
+                    let grav = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m * sin_theta;
                     let dyn_tau = p.arm_inertia_kgm2 * theta_ddot + grav;
                     if dyn_tau > self.max_tau {
                         self.max_tau = dyn_tau;

@@ -1164,7 +1164,7 @@ impl ElbowSession {
         let record = sink.ticks_enabled() && self.spec.record_calibration_ticks;
         let every = self.spec.record_every as u64;
         while !sweep.done() {
-            let pw = sweep.step(pl.arm.theta_rad, pl.arm.theta_dot_rad_per_s);
+            let pw = sweep.step_sin(pl.arm.theta_rad, pl.arm.theta_dot_rad_per_s, pl.sc.0);
             let (tau_fes, pulse, so) = self.plant_step(pl, Some(pw), None, 0.0, false);
             if record && pl.tick % every == 0 {
                 let tick = ElbowTick {
