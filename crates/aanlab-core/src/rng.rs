@@ -46,7 +46,9 @@ impl Rng {
 
     /// Uniform draw in [0, 1).
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        // the value is below 2^53: converting through i64 is exact and one instruction (u64 → f64
+        // is several on x86-64 without AVX-512)
+        ((self.next_u64() >> 11) as i64) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
     /// Uniform draw in [lo, hi).

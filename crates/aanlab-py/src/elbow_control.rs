@@ -28,7 +28,7 @@ mod ctl_fields {
         kp_rad_s_per_nm, ki_rad_s2_per_nm, kd_s, motor_velocity_max_rad_s, motor_torque_limit_nm, velocity_ff_gain,
         gain_fes_initial_hybrid, gain_fes_min, emg_window_s, thr_low_factor, thr_high_factor,
         angle_low_rad, angle_high_rad, flexion_duration_s, flexion_wait_s, hold_s, extension_duration_s,
-        extension_timeout_s, theta_rest_rad, reach_tol_rad, pw_ramp_us_per_s, exo_comp_ramp_nm_per_s,
+        extension_timeout_s, theta_rest_rad, break_gravity_fraction, reach_tol_rad, pw_ramp_us_per_s, exo_comp_ramp_nm_per_s,
         exo_comp_max_nm, compensation_timeout_s, qs_velocity_max_rad_s, qs_accel_max_rad_s2,
         qs_min_duration_s, accel_filter_tau_s, fatigue_window_s, fatigue_timeout_s, theta_min_rad,
         theta_max_rad, velocity_fault_rad_s, velocity_fault_duration_s, load_cell_max_n, stuck_tol_n, stuck_duration_s,

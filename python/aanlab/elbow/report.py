@@ -354,7 +354,7 @@ DIFFERENCES = """\
   The ordering Exo < FES in RMSE holds; Hybrid vs FES does not.
 - **Hybrid start-up lag.** When a flexion starts, the exosuit's share drops to 1 − GainFES = 20 %
   at once while the stimulated force builds up over 0.1-0.3 s (Ding's τc, τ1), so the arm first
-  sags (trajectories.png); together with the Break drift below this is most of the hybrid's RMSE.
+  sags (trajectories.png); this is most of the hybrid's RMSE.
 - **Angle amplitude** matters for the simulated RMSE (90° > 60°), not in the thesis: at 90° the
   gravity torque stops growing with the angle, so the open-loop torque references (FES and
   exosuit) have no restoring "spring" left and the arm creeps or overshoots there.
@@ -387,9 +387,12 @@ DIFFERENCES = """\
   (`biceps_v_max_m_per_s`) but is off in the study: with it the open-loop FES flexions fall short
   of the calibrated curve and Compensation starts at once; without it the arm still oscillates a
   little after an FES flexion stops at its target.
-- **Break-phase drift.** In Break the exosuit compensates gravity at the actual angle (E-Sec 2.2.4);
-  with the subject's small random tone torque and no passive stiffness the arm drifts, so some
-  flexions start above the rest angle or are already past θ_ref when triggered.
+- **Break phase: 80 % gravity compensation.** The thesis' exosuit "compensates for the gravity" in
+  Break (E-Sec 2.2.4) while the arm rests extended at θ_rest. Compensating all of it leaves the
+  relaxed simulated forearm in neutral equilibrium: its random tone torque (sd 0.1 N·m) against
+  0.2 N·m·s/rad of passive damping let it float far up before the trigger (in a version with full
+  compensation, to a median 25°). The controller therefore compensates 80 %
+  (`break_gravity_fraction`, *chosen*), which keeps the arm near the extension stop in Break.
 - **Motor work** is orders of magnitude below the thesis' 60.83 J/kg: the simulated motor only does
   the mechanical work of lifting a 1-2.4 kg forearm (≈ 3-5 J per 90° flexion), while the real
   motor's τ·ω (CAN-bus values, velocity-loop oscillation, friction, cable stretch) integrated to

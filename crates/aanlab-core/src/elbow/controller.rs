@@ -415,6 +415,15 @@ pub struct ElbowControllerParams {
     pub extension_timeout_s: f64,
     /// Rest angle θ_rest (rad).
     pub theta_rest_rad: f64,
+    /// Fraction of the gravity torque the exosuit compensates in Break (*chosen* 0.8; the thesis
+    /// says "compensate for the gravity", E-Sec 2.2.4). Full compensation leaves the relaxed
+    /// forearm in neutral equilibrium: the subject's relaxed torque noise (sd 0.1 N·m, 0.5 s)
+    /// against 0.2 N·m·s/rad of passive damping makes it diffuse by ≈ 0.5 rad/√s, and in the
+    /// simulated study the arm had floated to a median 25° (up to 140°) by the time of the
+    /// intention trigger, whereas the thesis' arm rests extended at θ_rest in Break (E-Sec 2.2.4:
+    /// "the most comfortable angle … with the arm extended"). With 80 % the remaining 20 % of
+    /// gravity (≈ 0.6 N·m/rad near extension) holds it near the extension stop.
+    pub break_gravity_fraction: f64,
     /// θ counts as reached when θ_act ≥ θ_ref − tol (and θ_rest when θ_act ≤ θ_rest + tol) (rad).
     pub reach_tol_rad: f64,
     // --- Compensation phase ---
@@ -551,6 +560,7 @@ impl Default for ElbowControllerParams {
             extension_duration_s: 3.0,
             extension_timeout_s: 2.0,
             theta_rest_rad: deg(10.0),
+            break_gravity_fraction: 0.8,
             reach_tol_rad: deg(5.0),
             pw_ramp_us_per_s: 50.0,
             exo_comp_ramp_nm_per_s: 0.5,
@@ -615,6 +625,7 @@ impl ElbowControllerParams {
         non_negative("elbow_controller.hold_s", p.hold_s, ">= 0 s")?;
         positive("elbow_controller.extension_duration_s", p.extension_duration_s, "> 0 s")?;
         non_negative("elbow_controller.extension_timeout_s", p.extension_timeout_s, ">= 0 s")?;
+        in_range("elbow_controller.break_gravity_fraction", p.break_gravity_fraction, 0.0, 1.0, "in [0, 1]")?;
         in_range("elbow_controller.theta_rest_rad", p.theta_rest_rad, p.theta_min_rad, p.angle_low_rad.min(p.angle_high_rad), "theta_min … angle_low")?;
         in_range("elbow_controller.reach_tol_rad", p.reach_tol_rad, 0.0, 0.5, "0 … 0.5 rad")?;
         positive("elbow_controller.pw_ramp_us_per_s", p.pw_ramp_us_per_s, "> 0 µs/s")?;
@@ -1277,8 +1288,10 @@ impl ElbowController {
             }
             Phase::Break => {
                 // exosuit compensates gravity at the actual angle (E-Sec 2.2.4; θ̈ term omitted:
-                // measured acceleration would feed back into the reference)
+                // measured acceleration would feed back into the reference), the fraction
+                // `break_gravity_fraction` of it (see there)
                 self.set_refs(theta, 0.0, 0.0, 0.0);
+                self.state.tau_ref_exo_nm *= self.params.break_gravity_fraction;
                 let it = self.state.intention.step(o.emg, o.emg_valid, dt);
                 if let Some(it) = it {
                     let target = self.state.target_override_rad.unwrap_or(it.angle_rad);
@@ -1760,7 +1773,8 @@ mod tests {
         let p = ElbowControllerParams::default();
         let mut c = ctl(Condition::Exo);
         let th = 0.5;
-        let f = p.arm_torque_nm(th, 0.0) / p.moment_arm_m(th); // e_r = 0
+        // e_r = 0: the tension of the Break reference (the compensated fraction of gravity)
+        let f = p.break_gravity_fraction * p.arm_torque_nm(th, 0.0) / p.moment_arm_m(th);
         let mut w = 0.0;
         for _ in 0..200 {
             w = c.step(&ElbowObs { theta_rad: th, theta_dot_rad_s: 0.4, load_cell_n: f, ..Default::default() }).command.motor_velocity_rad_s;

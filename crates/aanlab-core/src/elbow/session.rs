@@ -760,6 +760,8 @@ struct Plant {
     tick: u64,
     /// `tick mod pulse_period_ticks`, kept as a wrapping counter (no 64-bit division per tick).
     pulse_phase: u64,
+    /// `tick` as f64 (exact below 2^53), so that `t_s = tick·dt` needs no integer conversion.
+    tick_f: f64,
     t_s: f64,
 }
 
@@ -1147,7 +1149,8 @@ impl ElbowSession {
         if pl.pulse_phase == self.pulse_period_ticks {
             pl.pulse_phase = 0;
         }
-        pl.t_s = pl.tick as f64 * dt;
+        pl.tick_f += 1.0;
+        pl.t_s = pl.tick_f * dt;
         (tau_fes, pulse.is_some(), so)
     }
 
@@ -1221,6 +1224,7 @@ impl ElbowSession {
             idle_s: 0.0,
             tick: 0,
             pulse_phase: 0,
+            tick_f: 0.0,
             t_s: 0.0,
         };
         let mut summary = ElbowSummary {
