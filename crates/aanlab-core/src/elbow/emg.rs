@@ -99,7 +99,7 @@ pub struct EmgState {
     pub time_since_stim_s: f64,
     /// Noise generator.
     pub rng: Rng,
-    /// Normal draws from `rng` (polar method, see [`crate::elbow::noise`]).
+    /// Normal draws from `rng` (ziggurat, see [`crate::elbow::noise`]).
     pub gauss: Gauss,
 }
 

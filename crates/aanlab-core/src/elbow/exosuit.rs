@@ -266,7 +266,7 @@ pub struct ExosuitState {
     pub integrator_rad: f64,
     /// Noise generator of the load cell.
     pub rng: Rng,
-    /// Normal draws from `rng` (polar method, see [`crate::elbow::noise`]).
+    /// Normal draws from `rng` (ziggurat, see [`crate::elbow::noise`]).
     pub gauss: Gauss,
     /// Fault injection: the load cell reads this constant value, N (`None`: healthy).
     pub load_cell_stuck_n: Option<f64>,

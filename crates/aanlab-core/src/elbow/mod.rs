@@ -18,5 +18,5 @@ pub mod fes_charge;
 pub mod intention;
 /// The closed elbow loop (plant + subject + controller + stimulator) over the thesis protocol, with fault injection.
 pub mod session;
-/// Gaussian noise of the per-tick plant streams (polar method, both values of each pair used).
+/// Gaussian noise of the per-tick plant streams (ziggurat method).
 pub mod noise;

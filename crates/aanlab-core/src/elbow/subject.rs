@@ -279,7 +279,7 @@ pub struct SubjectState {
     pub last_ratio: f64,
     /// Random generator of the behaviour (attempts and tone).
     pub rng: Rng,
-    /// Normal draws of the tone from `rng` (polar method, see [`crate::elbow::noise`]).
+    /// Normal draws of the tone from `rng` (ziggurat, see [`crate::elbow::noise`]).
     pub gauss: Gauss,
     /// Time since the last tone update, s (see [`TONE_UPDATE_S`]).
     pub tone_elapsed_s: f64,
