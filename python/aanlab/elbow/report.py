@@ -363,9 +363,10 @@ DIFFERENCES = """\
   Riener–Veltink 1998 fitness state instead (D03 rates off; `study_muscle_spec` in the core) with
   a slow recovery, T_rec = 600 s (within the cited range: D03's 127 s for FES-fatigued quadriceps
   up to 1/R ≈ 595 s for the upper limb in Frey-Law et al. 2012, J Biomech 45:1803; the thesis' ≥ 2 h
-  rest between conditions), and T_fat = 45 s **calibrated** so that the FES-only fatigue index is
-  ≈ the thesis' 22 % (one value for all subjects; between RV98's 30 s and the slower fatigue of
-  voluntary contractions). The Hybrid's lower fatigue and later onset then follow from the
+  rest between conditions), and T_fat = 70 s **calibrated** so that the FES-only fatigue index,
+  averaged over the studies of seeds 0–3, is ≈ the thesis' 22 % (one value for all subjects;
+  between RV98's 30 s and the slower fatigue of voluntary contractions). A single seed's cohort
+  lands anywhere between about 15 % and 27 %. The Hybrid's lower fatigue and later onset then follow from the
   controller (80 % initial share, GainFES falling after each Compensation), not from tuning; the
   Hybrid/FES ratio is larger than in the thesis because the simulated GainFES falls less
   (lowest value above) and the fitness state fatigues in proportion to activation.

@@ -10,7 +10,7 @@
   attempts for the 60° / 90° thresholds (E-Eq 2.1) with human imprecision.
 
 The behaviour model and every *chosen* value are documented in ``aanlab_core::elbow::subject``:
-an attempt aims at an EMG ratio r* (1.70 for 60°, 2.20 for 90°) and reaches r = r* e^{0.24 z};
+an attempt aims at an EMG ratio r* (1.70 for 60°, 2.40 for 90°) and reaches r = r* e^{0.24 z};
 with the thresholds 1.2 / 1.7 and the downward-trend trigger of E-Eq 2.1 on the processed EMG
 values this gives about the 64 % / 72 % per-level accuracy of E-Sec 4.4.
 

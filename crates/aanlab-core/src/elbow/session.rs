@@ -263,10 +263,10 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   45:1803, three-compartment model) of R = 0.0182 s⁻¹ (ankle, 1/R = 55 s) to R = 0.00168 s⁻¹
 ///   (shoulder, 1/R = 595 s); the thesis itself let the subjects rest ≥ 2 h between conditions
 ///   "to avoid fatigue" (E-Sec 3.1). 600 s is the slow (upper-limb) end of that range.
-/// - `T_fat = 45 s` (*calibrated*): the one free parameter, set so that the default study's
-///   FES-only fatigue index (E-Eq 3.2) is ≈ the thesis' 22.37 % (E-Sec 4.2), one value for all
-///   subjects (with the undamped end stops of the arm it was 60 s: the kinematic index includes
-///   the stop impacts of the 500-µs trains).
+/// - `T_fat = 70 s` (*calibrated*): the one free parameter, set so that the FES-only fatigue
+///   index (E-Eq 3.2), averaged over the studies of seeds 0–3 (four drawn cohorts), is ≈ the
+///   thesis' 22.37 % (E-Sec 4.2): 22.4 % (per seed 15.1, 27.0, 23.7, 23.8 %), one value for all
+///   subjects. (Calibrated on seed 0 alone it was 45 s, which gave 30–44 % on seeds 1–3.)
 ///   It lies between RV98's FES value of 30 s (as used by cocofest) and the slower fatigue of
 ///   voluntary contractions (Frey-Law 2012: F = 0.00589 s⁻¹, i.e. 1/F = 170 s, at the ankle;
 ///   FES fatigues faster than voluntary activation, E-Sec 1.1.3). The subject's fatigue-rate
@@ -287,7 +287,7 @@ pub fn study_muscle_spec() -> Ding2007Spec {
 }
 
 /// RV98 fitness fatigue time constant of the study muscle, s (see [`study_muscle_spec`]).
-pub const STUDY_FITNESS_T_FAT_S: f64 = 45.0;
+pub const STUDY_FITNESS_T_FAT_S: f64 = 70.0;
 /// RV98 fitness recovery time constant of the study muscle, s (see [`study_muscle_spec`]).
 pub const STUDY_FITNESS_T_REC_S: f64 = 600.0;
 

@@ -19,7 +19,7 @@
 //! 72.2 % for 90°, E-Sec 4.4).
 //!
 //! Our model (*chosen*, calibrated to those accuracies):
-//! - an attempt aims at an EMG ratio r* (plateau EMG / resting EMG): 1.70 for 60° and 2.20 for
+//! - an attempt aims at an EMG ratio r* (plateau EMG / resting EMG): 1.70 for 60° and 2.40 for
 //!   90°; the achieved ratio is r = r* exp(σ z), z ~ N(0, 1), σ = 0.24 (human imprecision); the
 //!   activation follows a trapezoid (rise 0.6 s, hold 1 s, fall 0.4 s) whose plateau gives EMG
 //!   r · EMG_rest. These three numbers were calibrated (our script, 6 subjects × 120 attempts, two
@@ -28,6 +28,9 @@
 //!   peak exceeds 1.2 EMG_mean, angle 90° if that peak exceeds 1.7 EMG_mean — reaches about the
 //!   thesis' accuracy: 60° 62–66 % (thesis 64.4 %), 90° 70–74 % (thesis 72.2 %). r* for 60° lies
 //!   above the middle of [1.2, 1.7] because the trigger fires on the rise, before the plateau.
+//!   Re-checked on the whole closed loop (the default study, seeds 0–3, 180 flexions each) after
+//!   the Break-phase fix: r* for 90° raised from 2.20 (which gave 63 %) to 2.40: 60° 66.9 %,
+//!   90° 68.5 %, overall 67.7 % (thesis 69.5 %).
 //!   An attempt that stays below 1.2 triggers nothing: the session asks again.
 //! - relaxed: EMG-producing tone activation `tone_activation` (≈ 1 % MVC) and a net voluntary
 //!   torque that is an Ornstein–Uhlenbeck process of zero mean (sd `tone_torque_sd_nm`, 0.5 s),
@@ -131,7 +134,7 @@ pub struct SubjectSpec {
     pub attempt_torque_fraction: f64,
     /// Aimed EMG ratio for the 60° threshold (*chosen*, calibrated: 1.70).
     pub target_ratio_60: f64,
-    /// Aimed EMG ratio for the 90° threshold (*chosen*, calibrated: 2.20).
+    /// Aimed EMG ratio for the 90° threshold (*chosen*, calibrated: 2.40).
     pub target_ratio_90: f64,
     /// σ of log(achieved / aimed ratio) (*chosen*, calibrated: 0.24).
     pub ratio_log_sd: f64,
@@ -162,7 +165,7 @@ impl SubjectSpec {
             max_voluntary_torque_nm: if info.sex == Sex::Male { 70.0 } else { 40.0 },
             attempt_torque_fraction: 0.0,
             target_ratio_60: 1.70,
-            target_ratio_90: 2.20,
+            target_ratio_90: 2.40,
             ratio_log_sd: 0.24,
             attempt_rise_s: 0.6,
             attempt_hold_s: 1.0,
