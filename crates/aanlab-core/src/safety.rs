@@ -121,6 +121,19 @@ pub struct Supervisor {
     pub state: SupervisorState,
 }
 
+/// `x.clamp(-l, l)` without `f64::clamp`'s `min <= max` assertion (the limits are validated
+/// > 0); the same comparisons, so the same result (NaN stays NaN).
+#[inline(always)]
+fn clamp_sym(x: f64, l: f64) -> f64 {
+    if x < -l {
+        -l
+    } else if x > l {
+        l
+    } else {
+        x
+    }
+}
+
 impl Supervisor {
     /// New, un-latched supervisor.
     pub fn new(params: SupervisorParams) -> Result<Self, ParamError> {
@@ -192,14 +205,15 @@ impl Supervisor {
                 self.state.fault = fault;
                 self.state.latched_at_s = t_s;
             }
-        } else if obs.t_s.is_finite() {
+        } else {
+            // no fault: the inputs passed the finiteness check, so obs.t_s is finite
             self.state.last_obs_t_s = obs.t_s;
         }
         if self.state.latched {
             return SafeCommand { tau_nm: Vec2::zeros(), safe_state: true, saturated: false, fault };
         }
         let lim = &self.params.tau_max_nm;
-        let tau = Vec2::new(cmd.tau_nm.x.clamp(-lim.x, lim.x), cmd.tau_nm.y.clamp(-lim.y, lim.y));
+        let tau = Vec2::new(clamp_sym(cmd.tau_nm.x, lim.x), clamp_sym(cmd.tau_nm.y, lim.y));
         let saturated = tau != cmd.tau_nm;
         if saturated {
             self.state.saturation_count = self.state.saturation_count.saturating_add(1);

@@ -38,7 +38,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 use crate::error::{in_range, positive, ParamError};
 use crate::gait::aggf::Aggf2;
-use crate::gait::stability::{guard_update, StabilityGuardParams};
+use crate::gait::stability::{guard_update, sym_eig2_values, StabilityGuardParams};
 use crate::math::{rotation, sym_eig2, Mat2, Vec2};
 
 /// Largest supported number of swing windows.
@@ -258,7 +258,8 @@ impl HybridAan {
     /// Add one sample of the ankle error `e = x_ref − x` (m) to window `w`.
     #[inline]
     pub fn accumulate(&mut self, w: usize, e: &Vec2) {
-        if w < self.params.n_windows && e.x.is_finite() && e.y.is_finite() {
+        // 0·e is 0 for finite e and NaN for ±∞ or NaN: one test for both components
+        if w < self.params.n_windows && (e * 0.0).sum() == 0.0 {
             self.state.acc_e[w] += e;
             self.state.n[w] += 1;
         }
@@ -301,7 +302,7 @@ impl HybridAan {
         let (k0, b0) = (self.state.k_x[w], self.state.b_x[w]);
         // rate limit (largest |eigenvalue| of the symmetric change)
         let norm = |m: &Mat2| {
-            let (a, b, _) = sym_eig2(m);
+            let (a, b) = sym_eig2_values(m);
             a.abs().max(b.abs())
         };
         let (nk, nb) = (norm(&(k1 - k0)), norm(&(b1 - b0)));

@@ -378,12 +378,6 @@ impl GaitController {
 
         let tau_joint = joint_impedance_torque(&k_q, &b_q, &obs.q_ref, &obs.qd_ref, &obs.q, &obs.qd);
         let (k_x, b_x) = self.hybrid.gains(sw);
-        let (k_x, b_x) = (*k_x, *b_x);
-        let tau_swing = match self.params.mode {
-            ControlMode::JointOnly => tau_joint,
-            ControlMode::Hybrid => hybrid_with_jacobian(&j, &k_x, &b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, true),
-            ControlMode::EndpointOnly => hybrid_with_jacobian(&j, &k_x, &b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, false),
-        };
         let tt = self.params.transfer_time_s;
         let u = if tt > 0.0 { (obs.t_s - self.state.switch_t_s) / tt } else { 1.0 };
         let w_new = if u.is_finite() { smoothstep(u) } else { 1.0 };
@@ -393,10 +387,19 @@ impl GaitController {
         self.state.last_weight = swing_weight;
         let tau_imp = if swing_weight <= 0.0 {
             tau_joint
-        } else if swing_weight >= 1.0 {
-            tau_swing
         } else {
-            (1.0 - swing_weight) * tau_joint + swing_weight * tau_swing
+            // the swing law only when it has weight (not in stance after the transfer: most of
+            // the cycle)
+            let tau_swing = match self.params.mode {
+                ControlMode::JointOnly => tau_joint,
+                ControlMode::Hybrid => hybrid_with_jacobian(&j, k_x, b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, true),
+                ControlMode::EndpointOnly => hybrid_with_jacobian(&j, k_x, b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, false),
+            };
+            if swing_weight >= 1.0 {
+                tau_swing
+            } else {
+                (1.0 - swing_weight) * tau_joint + swing_weight * tau_swing
+            }
         };
         let tau_comp = match obs.tau_comp_nm {
             Some(t) => t,
@@ -412,8 +415,8 @@ impl GaitController {
             swing_window: if in_sw { sw as i8 } else { -1 },
             k_q,
             b_q,
-            k_x: if in_sw { k_x } else { Mat2::zeros() },
-            b_x: if in_sw { b_x } else { Mat2::zeros() },
+            k_x: if in_sw { *k_x } else { Mat2::zeros() },
+            b_x: if in_sw { *b_x } else { Mat2::zeros() },
             x,
             x_ref,
             cycle_ended,

@@ -173,7 +173,8 @@ impl JointAan {
     /// Non-finite samples are skipped.
     #[inline]
     pub fn accumulate(&mut self, w: usize, e: &Vec2, ed: &Vec2) {
-        if w >= JOINT_WINDOWS || !(e.x.is_finite() && e.y.is_finite() && ed.x.is_finite() && ed.y.is_finite()) {
+        // one finiteness test for the four values: 0·v is 0 for finite v, NaN for ±∞ or NaN
+        if w >= JOINT_WINDOWS || (e * 0.0 + ed * 0.0).sum() != 0.0 {
             return;
         }
         let db = &self.params.deadband_rad[w];

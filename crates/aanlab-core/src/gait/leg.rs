@@ -36,7 +36,8 @@
 //! ```
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::gait::kinematics::LegGeometry;
-use crate::math::{sin_cos, Mat2, Vec2};
+use crate::gait::trig::{sin_cos, sin_cos2};
+use crate::math::{Mat2, Vec2};
 
 /// Winter 2009 Table 4.1: thigh (greater trochanter–knee) mass / body mass.
 pub const WINTER_THIGH_MASS_FRACTION: f64 = 0.100;
@@ -331,7 +332,7 @@ impl LegParams {
     }
 }
 
-/// Sines and cosines of `q1`, `φ = q1 − q2` and `q2` from two `sincos` calls
+/// Sines and cosines of `q1`, `φ = q1 − q2` and `q2` from one two-angle [`sin_cos2`]
 /// (`q2 = q1 − φ` by the angle-difference identities).
 #[derive(Debug, Clone, Copy)]
 pub struct LegTrig {
@@ -351,10 +352,11 @@ pub struct LegTrig {
 
 impl LegTrig {
     /// Trigonometry of the pose `q`.
-    #[inline]
+    #[inline(always)]
     pub fn new(q: &Vec2) -> Self {
-        let (s1, c1) = libm::sincos(q.x);
-        let (sp, cp) = libm::sincos(q.x - q.y);
+        // both angles in one two-lane evaluation (the same bits as the kinematics module's
+        // `sin_cos` of each)
+        let ((s1, c1), (sp, cp)) = sin_cos2(q.x, q.x - q.y);
         Self { s1, c1, sp, cp, s2: s1 * cp - c1 * sp, c2: c1 * cp + s1 * sp }
     }
 }

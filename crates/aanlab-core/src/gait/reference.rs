@@ -365,6 +365,51 @@ impl ReferenceGait {
         self.sample_phase(self.phase(t_s))
     }
 
+    /// Mean curves only at time `t_s`: [`Self::sample`]'s `q`, `q̇`, `q̈` (same recurrence, to
+    /// rounding) without the SD series (`sd` = 0). For the subject's intended path, which needs
+    /// no SD: half the multiply-adds of [`Self::sample`].
+    #[inline]
+    pub fn sample_mean(&self, t_s: f64) -> ReferenceSample {
+        let p = self.phase(t_s);
+        let (u, du) = self.data_phase(p);
+        let rate = du / self.period_s;
+        let pk = &self.packed;
+        let (s1, c1) = libm::sincos(TAU * u);
+        let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
+        let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
+        let mut cg = [c1, c2, c2 * c1 - s2 * s1, c4];
+        let mut sg = [s1, s2, s2 * c1 + c2 * s1, s4];
+        let mut f = [pk.a0[0], pk.a0[1]];
+        let mut d1 = [0.0; 2];
+        let mut d2 = [0.0; 2];
+        let groups = pk.n.div_ceil(4).min(MAX_HARMONICS / 4);
+        for g in 0..groups {
+            for m in 0..4 {
+                let j = 4 * g + m;
+                let (c, s) = (cg[m], sg[m]);
+                let (a, b, wa, wb, w2a, w2b) = (&pk.a[j], &pk.b[j], &pk.wa[j], &pk.wb[j], &pk.w2a[j], &pk.w2b[j]);
+                for l in 0..2 {
+                    f[l] += a[l] * c + b[l] * s;
+                    d1[l] += wb[l] * c - wa[l] * s;
+                    d2[l] -= w2a[l] * c + w2b[l] * s;
+                }
+            }
+            for m in 0..4 {
+                let c_next = cg[m] * c4 - sg[m] * s4;
+                sg[m] = sg[m] * c4 + cg[m] * s4;
+                cg[m] = c_next;
+            }
+        }
+        ReferenceSample {
+            phase: p,
+            in_swing: p >= self.stance_fraction,
+            q: Vec2::new(f[0], f[1]),
+            qd: Vec2::new(d1[0] * rate, d1[1] * rate),
+            qdd: Vec2::new(d2[0] * rate * rate, d2[1] * rate * rate),
+            sd: Vec2::zeros(),
+        }
+    }
+
     /// Everything at clock phase `p` ∈ [0, 1).
     ///
     /// One `sincos` and one angle-addition recurrence shared by the four series, whose

@@ -33,20 +33,22 @@
 //! unactuated leg stays within 0.5 % of m g L over 6 s without drift, and the trajectory
 //! converges at first order to an adaptive high-order solution (tests/test_session.py).
 //!
-//! # Cost (kept lean: ≈ 1360 instructions per tick with the hybrid AAN, ≈ 1260 with the joint
-//! AAN, counted with callgrind; see `benches/gait.rs`)
+//! # Cost (kept lean: ≈ 1130 instructions per tick with the hybrid AAN, ≈ 1060 with the joint
+//! AAN, able-bodied subject, counted with callgrind; see `benches/gait.rs`)
 //! - the reference is tabulated per tick of the device cycle at construction (std builds; the
 //!   clock is periodic with an integer number of ticks per cycle) — no Fourier series per tick;
 //!   the table also holds the swing window and swing progress of each tick;
-//! - one trigonometry evaluation per tick ([`LegTrig`]: two `sincos`) of the true pose serves the
-//!   plant's rigid-body terms, the body-weight support, the ankle/heel/toe kinematics and the
-//!   contact (a private `FusedPlant`, tested against `leg::forward_dynamics` +
-//!   `contact::treadmill_contact`) *and* the controller: the loop hands it `J(q)` and τ_comp in
+//! - one trigonometry evaluation per tick ([`LegTrig`]: one two-angle
+//!   [`crate::gait::trig::sin_cos2`]) of the true pose serves the plant's rigid-body terms, the
+//!   body-weight support, the ankle/heel/toe kinematics and the contact (a private `FusedPlant`,
+//!   tested against `leg::forward_dynamics` + `contact::treadmill_contact`) *and* the
+//!   controller: the loop hands it `J(q)` and τ_comp in
 //!   [`GaitObservation::jacobian`] / [`GaitObservation::tau_comp_nm`] (same formulas, same bits as
 //!   the controller's own evaluation; tested), unless a sensor fault is injected;
 //! - the subject evaluates its per-step plan, stored as one cubic per interval
 //!   ([`subject::start_cycle`]);
-//! - the controller step and the supervisor are inlined into the loop;
+//! - the controller step and the supervisor are inlined into the loop; the controller evaluates
+//!   the swing law only while it has weight (swing and the stance↔swing transfers);
 //! - nothing is allocated in [`GaitSession::run`] (tests/session_no_alloc.rs counts).
 use crate::error::{in_range, positive, ParamError};
 use crate::gait::contact::{ContactOutput, TreadmillParams};
@@ -586,8 +588,8 @@ impl RefCoeffs {
 }
 
 /// The plant's rigid-body terms and treadmill contact evaluated from one trigonometry
-/// ([`LegTrig`]: two `sincos`) per state. Same formulas as [`crate::gait::leg`] (module docs) and
-/// [`crate::gait::contact`]; the constants are precomputed and the body-weight support is folded
+/// ([`LegTrig`]: one two-angle `sin_cos2`) per state. Same formulas as [`crate::gait::leg`]
+/// (module docs) and [`crate::gait::contact`]; the constants are precomputed and the body-weight support is folded
 /// into the gravity coefficients (`G_eff = G_plant − β G_human` is linear in the mass
 /// distribution). Checked against `leg::forward_dynamics` + `treadmill_contact` in the tests.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -652,7 +654,7 @@ impl FusedPlant {
     }
 
     /// Contact of one shank-fixed point (local offset `loc`) given the ankle, Jacobian and trig.
-    #[inline]
+    #[inline(always)]
     fn point(t: &TreadmillParams, ankle: &Vec2, j: &Mat2, sp: f64, cp: f64, loc: &Vec2, qd: &Vec2) -> (Vec2, bool, f64, Vec2) {
         let px = cp * loc.x - sp * loc.y;
         let py = sp * loc.x + cp * loc.y;
@@ -673,7 +675,7 @@ impl FusedPlant {
     }
 
     /// The Jacobian of the ankle from the pose's trigonometry (same formula as
-    /// [`crate::gait::kinematics::jacobian`], bit-identical for the same `sincos`).
+    /// [`crate::gait::kinematics::jacobian`], bit-identical: the same [`crate::gait::trig`] values).
     #[inline]
     fn jacobian_trig(&self, tr: &LegTrig) -> Mat2 {
         Mat2::new(self.l1 * tr.c1 + self.l2 * tr.cp, -self.l2 * tr.cp, self.l1 * tr.s1 + self.l2 * tr.sp, -self.l2 * tr.sp)
@@ -686,7 +688,9 @@ impl FusedPlant {
     }
 
     /// [`Self::eval_trig`] with the Jacobian `j` = [`Self::jacobian_trig`]`(tr)` given too.
-    #[inline]
+    /// Always inlined: once per tick in the loop (the compiler's own choice varies with the
+    /// crate's code-unit partitioning, ≈ 20–60 instructions per tick apart).
+    #[inline(always)]
     fn eval_trig_j(&self, tr: &LegTrig, j: &Mat2, qd: &Vec2, tau: &Vec2) -> PlantOut {
         let tr = *tr;
         let contact = match &self.treadmill {
@@ -1109,7 +1113,8 @@ impl GaitSession {
                     self.tick_in_cycle = 0;
                 }
                 summary.ticks += 1;
-                if !(qs.x.is_finite() && qs.y.is_finite() && qds.x.is_finite() && qds.y.is_finite()) {
+                // one test for all four: 0·v is 0 for finite v and NaN for ±∞ or NaN
+                if (qs * 0.0 + qds * 0.0).sum() != 0.0 {
                     summary.end = RunEnd::Diverged;
                     stopped = true;
                     break;

@@ -45,6 +45,20 @@
 use crate::error::{positive, ParamError};
 use crate::math::{sym_eig2, Mat2};
 
+/// Eigenvalues `(λ_max, λ_min)` of the symmetric part of `m`: [`sym_eig2`] without the axis
+/// angle (the same operations, so the same bits; saves its `atan2` where only the eigenvalues
+/// matter: the guard's conditions and the hybrid AAN's rate limit, per window and cycle).
+#[inline]
+pub fn sym_eig2_values(m: &Mat2) -> (f64, f64) {
+    let a = m[(0, 0)];
+    let d = m[(1, 1)];
+    let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
+    let mean = 0.5 * (a + d);
+    let half_diff = 0.5 * (a - d);
+    let r = libm::hypot(half_diff, b);
+    (mean + r, mean - r)
+}
+
 /// Parameters of the guard.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StabilityGuardParams {
@@ -102,11 +116,11 @@ impl KbCheck {
 pub fn check_ramp(p: &StabilityGuardParams, k0: &Mat2, d0: &Mat2, k1: &Mat2, d1: &Mat2, dt_s: f64) -> KbCheck {
     let a = p.alpha_per_s;
     let am = a * p.apparent_mass_kg;
-    let (_, c1a, _) = sym_eig2(&(sym(d0) - am));
-    let (_, c1b, _) = sym_eig2(&(sym(d1) - am));
+    let (_, c1a) = sym_eig2_values(&(sym(d0) - am));
+    let (_, c1b) = sym_eig2_values(&(sym(d1) - am));
     let rate = (sym(k1) - sym(k0) + a * (sym(d1) - sym(d0))) / dt_s;
-    let (c2a, _, _) = sym_eig2(&(rate - 2.0 * a * sym(k0)));
-    let (c2b, _, _) = sym_eig2(&(rate - 2.0 * a * sym(k1)));
+    let (c2a, _) = sym_eig2_values(&(rate - 2.0 * a * sym(k0)));
+    let (c2b, _) = sym_eig2_values(&(rate - 2.0 * a * sym(k1)));
     let c1 = c1a.min(c1b);
     let c2 = c2a.max(c2b);
     KbCheck { c1_min_eig: if c1.is_finite() { c1 } else { f64::NEG_INFINITY }, c2_max_eig: if c2.is_finite() { c2 } else { f64::INFINITY } }
@@ -157,6 +171,16 @@ pub fn guard_update(p: &StabilityGuardParams, k0: &Mat2, d0: &Mat2, k1: &Mat2, d
 mod tests {
     use super::*;
     use crate::rng::Rng;
+
+    #[test]
+    fn eigenvalues_only_are_sym_eig2s_bits() {
+        let mut rng = Rng::new(5);
+        for _ in 0..1000 {
+            let m = Mat2::new(rng.uniform_in(-9.0, 9.0), rng.uniform_in(-9.0, 9.0), rng.uniform_in(-9.0, 9.0), rng.uniform_in(-9.0, 9.0));
+            let (a, b, _) = sym_eig2(&m);
+            assert_eq!(sym_eig2_values(&m), (a, b));
+        }
+    }
 
     fn spd(rng: &mut Rng, scale: f64) -> Mat2 {
         let a = Mat2::new(rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0));

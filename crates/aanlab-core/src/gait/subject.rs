@@ -47,7 +47,7 @@
 //!
 //! ## Cost
 //! Evaluating the intended path needs the reference, kinematics, inverse kinematics and inverse
-//! dynamics (≈ 15 transcendental calls). [`start_cycle`] therefore tabulates the step's intended
+//! dynamics (≈ 8 transcendental evaluations). [`start_cycle`] therefore tabulates the step's intended
 //! `q`, `q̇` and feed-forward torque on [`PLAN_NODES`] + 1 nodes over the device cycle, and
 //! [`torque`] interpolates them (cubic Hermite for `q`/`q̇`, Catmull-Rom for the feed-forward; the
 //! difference to the direct evaluation is tested below). Outside the tabulated cycle it falls back
@@ -424,7 +424,7 @@ fn scale_step_polar(x: &Vec2, v: &Vec2, a: &Vec2, theta_c: f64, s: [f64; 3]) -> 
     let th = theta_c + sc * dt;
     let thd = sc * td + sd * dt;
     let thdd = sc * tdd + 2.0 * sd * td + sdd * dt;
-    let (sn, cs) = libm::sincos(th);
+    let (sn, cs) = crate::gait::trig::sin_cos(th);
     let xs = r * sn;
     let us = r * cs;
     let xd = rd * sn + r * cs * thd;
@@ -551,7 +551,7 @@ fn intended_with(
     let g = &p.leg.geometry;
     let (d, sv, lv) = deviations_at(s, reference, t);
     let ts = t - d.phase_lag_s;
-    let r = reference_q(reference, ts);
+    let r = reference.sample_mean(ts);
     // displayed ankle path at the lagged time; derivatives w.r.t. device time:
     // ṫ_s = 1 − laġ, ẗ_s = −lag̈
     let w = 1.0 - lv[0];
@@ -583,7 +583,8 @@ fn intended_with(
     // inverse kinematics with the reach clamped at the minimum knee angle
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
     let r_min = libm::fabs(l1 - l2) + 1e-6;
-    let rn = libm::hypot(x.x, x.y);
+    // |x| by a plain square root (|x| ≈ 0.5–0.9 m: no overflow or underflow for hypot to avoid)
+    let rn = libm::sqrt(x.x * x.x + x.y * x.y);
     if rn > r_max || rn < r_min {
         let scale = rn.clamp(r_min, r_max) / rn.max(1e-12);
         x *= scale;
@@ -604,11 +605,12 @@ fn intended_with(
     IntendedSample { ankle_m: x, ankle_vel_m_s: v, q, qd, qdd, tau_ff_nm: tau }
 }
 
-/// [`crate::gait::kinematics::inverse_kinematics`] (same `q`, same operations) together with the trigonometry of the
-/// result, from the triangle instead of two `sincos`: with `r = |x|`, the hip→ankle angle β
-/// (`sin β = x/r`, `cos β = −y/r`) and ψ = q1 − β (`sin ψ = l2 sin q2 / r`,
-/// `cos ψ = (l1 + l2 cos q2) / r`, law of cosines), q1 = β + ψ and φ = q1 − q2 by angle addition.
-/// Equal to [`LegTrig::new`]`(q)` to rounding (checked in the tests).
+/// [`crate::gait::kinematics::inverse_kinematics`] (the same `q` to rounding) together with the
+/// trigonometry of the result, from the triangle instead of `sincos`: with `r = |x|`, the
+/// hip→ankle angle β (`sin β = x/r`, `cos β = −y/r`) and ψ = q1 − β (`sin ψ = l2 sin q2 / r`,
+/// `cos ψ = (l1 + l2 cos q2) / r`, law of cosines), sin/cos of q1 = β + ψ and of φ = q1 − q2 by
+/// angle addition, and q1 = atan2(sin q1, cos q1). Equal to [`LegTrig::new`]`(q)` to rounding
+/// (checked in the tests).
 #[inline]
 fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
@@ -618,9 +620,8 @@ fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
         return None;
     }
     let q2 = libm::acos(c2);
-    let beta = libm::atan2(x.x, -x.y);
-    let s2 = libm::sin(q2);
-    let psi = libm::atan2(l2 * s2, l1 + l2 * c2);
+    // sin q2 ≥ 0 on the knee-flexed branch; (1 − c)(1 + c) avoids the cancellation of 1 − c²
+    let s2 = libm::sqrt((1.0 - c2) * (1.0 + c2));
     let inv_r = 1.0 / libm::sqrt(r2);
     let (sb, cb) = (x.x * inv_r, -x.y * inv_r);
     let (ss, cs) = (l2 * s2 * inv_r, (l1 + l2 * c2) * inv_r);
@@ -628,44 +629,9 @@ fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
     let c1 = cb * cs - sb * ss;
     let sp = s1 * c2 - c1 * s2;
     let cp = c1 * c2 + s1 * s2;
-    Some((Vec2::new(beta + psi, q2), LegTrig { s1, c1, sp, cp, s2, c2 }))
-}
-
-/// Reference angles and their first two time derivatives at `t`: hip and knee series summed in
-/// one loop over one `sincos` (no SD; [`ReferenceGait::sample`] evaluates four series).
-#[inline]
-fn reference_q(reference: &ReferenceGait, t: f64) -> crate::gait::reference::ReferenceSample {
-    const TAU: f64 = 2.0 * PI;
-    let p = reference.phase(t);
-    let (u, du) = reference.data_phase(p);
-    let rate = du / reference.period_s();
-    let (hip, knee) = (reference.hip(), reference.knee());
-    let (ha, hb, ka, kb) = (hip.cos_coefficients(), hip.sin_coefficients(), knee.cos_coefficients(), knee.sin_coefficients());
-    let (s1, c1) = libm::sincos(TAU * u);
-    let (mut sn, mut cs) = (s1, c1);
-    let mut f = Vec2::new(hip.a0(), knee.a0());
-    let mut d1 = Vec2::zeros();
-    let mut d2 = Vec2::zeros();
-    for k in 0..ha.len().max(ka.len()) {
-        let w = TAU * (k + 1) as f64;
-        let a = Vec2::new(ha.get(k).copied().unwrap_or(0.0), ka.get(k).copied().unwrap_or(0.0));
-        let b = Vec2::new(hb.get(k).copied().unwrap_or(0.0), kb.get(k).copied().unwrap_or(0.0));
-        let v = a * cs + b * sn;
-        f += v;
-        d1 += (b * cs - a * sn) * w;
-        d2 -= v * (w * w);
-        let c_next = cs * c1 - sn * s1;
-        sn = sn * c1 + cs * s1;
-        cs = c_next;
-    }
-    crate::gait::reference::ReferenceSample {
-        phase: p,
-        in_swing: p >= reference.stance_fraction(),
-        q: f,
-        qd: d1 * rate,
-        qdd: d2 * (rate * rate),
-        sd: Vec2::zeros(),
-    }
+    // q1 = β + ψ from its own sine and cosine: one atan2 instead of one for β and one for ψ
+    // (the hip angle stays well inside (−π, π))
+    Some((Vec2::new(libm::atan2(s1, c1), q2), LegTrig { s1, c1, sp, cp, s2, c2 }))
 }
 
 /// Ankle position, Jacobian and `J̇ q̇` from one trigonometry (same formulas as
@@ -683,8 +649,7 @@ struct Kin2 {
 impl Kin2 {
     #[inline]
     fn new(g: &LegGeometry, q: &Vec2) -> Self {
-        let (s1, c1) = libm::sincos(q.x);
-        let (s12, c12) = libm::sincos(q.x - q.y);
+        let ((s1, c1), (s12, c12)) = crate::gait::trig::sin_cos2(q.x, q.x - q.y);
         Self { s1, c1, s12, c12, l1: g.thigh_length_m, l2: g.shank_length_m }
     }
     /// From an evaluated [`LegTrig`] (φ = q1 − q2 is the absolute shank angle).
@@ -723,11 +688,12 @@ fn solve2(j: &Mat2, b: &Vec2) -> Vec2 {
 
 /// Intended `(q, q̇, τ_ff)` at device time `t`: from the tabulated plan when `t` lies in it,
 /// otherwise by direct evaluation.
-#[inline]
+#[inline(always)]
 pub fn intended_q_qd_ff(p: &SubjectParams, s: &SubjectState, reference: &ReferenceGait, t: f64) -> (Vec2, Vec2, Vec2) {
     let u = (t - s.plan_t0_s) * s.plan_rate;
     if s.plan_valid && u >= 0.0 && u <= PLAN_NODES as f64 {
-        let k = (u as usize).min(PLAN_NODES - 1);
+        // u ∈ [0, PLAN_NODES] here: a 32-bit conversion is exact and cheaper than the usize one
+        let k = (u as u32 as usize).min(PLAN_NODES - 1);
         let f = u - k as f64;
         let [c0, c1, c2, c3] = s.plan_q[k];
         let q = c0 + (c1 + (c2 + c3 * f) * f) * f;
@@ -754,9 +720,23 @@ pub fn spastic_torque(p: &SubjectParams, qd: &Vec2) -> Vec2 {
     }
 }
 
+/// `x.clamp(-l, l)` without `f64::clamp`'s `min <= max` assertion (`l` ≥ 0: validated torque
+/// limit × strength); the same comparisons, so the same result (NaN stays NaN).
+#[inline(always)]
+fn clamp_sym(x: f64, l: f64) -> f64 {
+    if x < -l {
+        -l
+    } else if x > l {
+        l
+    } else {
+        x
+    }
+}
+
 /// Joint torque the subject produces at device time `t` with the leg at `(q, q̇)` (N·m):
 /// `τ_vol + τ_sp + τ_pas` (module docs). Allocation-free; records the components in `s.last`.
-#[inline]
+/// Always inlined (once per tick in the session loop).
+#[inline(always)]
 pub fn torque(p: &SubjectParams, s: &mut SubjectState, t: f64, q: &Vec2, qd: &Vec2, reference: &ReferenceGait) -> Vec2 {
     let passive = -p.passive_damping_nm_s_per_rad.component_mul(qd);
     let spastic = spastic_torque(p, qd);
@@ -764,7 +744,7 @@ pub fn torque(p: &SubjectParams, s: &mut SubjectState, t: f64, q: &Vec2, qd: &Ve
         let (qi, qdi, ff) = intended_q_qd_ff(p, s, reference, t);
         let cmd = p.stiffness_nm_per_rad.component_mul(&(qi - q)) + p.damping_nm_s_per_rad.component_mul(&(qdi - qd)) + ff;
         let lim = p.max_torque_nm * p.strength_scale;
-        let sat = Vec2::new(cmd.x.clamp(-lim.x, lim.x), cmd.y.clamp(-lim.y, lim.y));
+        let sat = Vec2::new(clamp_sym(cmd.x, lim.x), clamp_sym(cmd.y, lim.y));
         (sat * p.motor_ability, qi)
     } else {
         (Vec2::zeros(), *q)
@@ -793,7 +773,7 @@ mod tests {
         for &(a, b) in &[(0.3, 0.5), (-0.4, 1.1), (0.7, 0.05), (0.0, 2.0), (-0.9, 0.3)] {
             let x = ankle_position(&g, &Vec2::new(a, b));
             let (q, tr) = ik_trig(&g, &x).unwrap();
-            assert_eq!(q, inverse_kinematics(&g, &x).unwrap());
+            assert!((q - inverse_kinematics(&g, &x).unwrap()).norm() < 1e-14);
             assert!((q - Vec2::new(a, b)).norm() < 1e-9);
             let t = LegTrig::new(&q);
             for (u, v) in [(tr.s1, t.s1), (tr.c1, t.c1), (tr.sp, t.sp), (tr.cp, t.cp), (tr.s2, t.s2), (tr.c2, t.c2)] {
@@ -805,7 +785,7 @@ mod tests {
     }
 
     #[test]
-    fn fused_kinematics_match_the_kinematics_module() {
+    fn fused_kinematics_and_mean_reference_match_their_modules() {
         use crate::gait::kinematics::{jacobian, jacobian_dot_qd};
         let g = leg().geometry;
         for &(a, b, c, d) in &[(0.3, 0.5, 1.0, -2.0), (-0.4, 1.1, -3.0, 4.0), (0.7, 0.05, 0.2, 0.1)] {
@@ -818,7 +798,7 @@ mod tests {
         let r = reference();
         for i in 0..20 {
             let t = 0.057 * i as f64;
-            let (a, b) = (reference_q(&r, t), r.sample(t));
+            let (a, b) = (r.sample_mean(t), r.sample(t));
             assert!((a.q - b.q).norm() < 1e-13 && (a.qd - b.qd).norm() < 1e-11 && (a.qdd - b.qdd).norm() < 1e-9);
         }
     }
