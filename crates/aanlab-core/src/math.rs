@@ -6,20 +6,10 @@ pub type Vec2 = Vector2<f64>;
 /// 2×2 matrix of f64 (stiffness, damping, Jacobian, mass matrix...).
 pub type Mat2 = Matrix2<f64>;
 
-/// `sin` and `cos` through libm so that std and no_std builds give identical bits.
-///
-/// One `libm::sincos` call (shared argument reduction): bit-identical to
-/// `(libm::sin(x), libm::cos(x))` — both use the same `rem_pio2` reduction and the same
-/// `k_sin`/`k_cos` kernels (checked on 2·10⁵ arguments and the special values in the tests).
-#[inline]
-pub fn sin_cos(x: f64) -> (f64, f64) {
-    libm::sincos(x)
-}
-
 /// Counter-clockwise rotation matrix R(α) (L-Eq 15).
 #[inline]
 pub fn rotation(alpha_rad: f64) -> Mat2 {
-    let (s, c) = sin_cos(alpha_rad);
+    let (s, c) = crate::elementary::sin_cos(alpha_rad);
     Mat2::new(c, -s, s, c)
 }
 
@@ -53,28 +43,6 @@ pub fn sym_eig2(m: &Mat2) -> (f64, f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn sincos_is_bit_identical_to_sin_and_cos() {
-        // a second method: the separate libm functions; deterministic pseudo-random arguments
-        // over several magnitudes (gait angles, the multi-revolution Fourier phases, large
-        // arguments that take the slow reduction path) plus special values
-        let mut rng = crate::rng::Rng::new(2024);
-        let mut check = |x: f64| {
-            let (s, c) = sin_cos(x);
-            let (s0, c0) = (libm::sin(x), libm::cos(x));
-            assert!(s.to_bits() == s0.to_bits() || (s.is_nan() && s0.is_nan()), "sin({x:e}): {s:e} vs {s0:e}");
-            assert!(c.to_bits() == c0.to_bits() || (c.is_nan() && c0.is_nan()), "cos({x:e}): {c:e} vs {c0:e}");
-        };
-        for &scale in &[1e-9, 1e-3, 1.0, 4.0, 50.0, 1e4, 1e9, 1e300] {
-            for _ in 0..25_000 {
-                check(scale * (2.0 * rng.uniform() - 1.0));
-            }
-        }
-        for &x in &[0.0, -0.0, core::f64::consts::FRAC_PI_4, core::f64::consts::PI, 1e-310, f64::MAX, f64::MIN_POSITIVE, f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
-            check(x);
-        }
-    }
 
     #[test]
     fn sym_eig2_matches_rotated_diagonal() {

@@ -11,7 +11,7 @@
 //!
 //! `det J = L1 L2 sin q2`: singular at full knee extension.
 use crate::error::{positive, ParamError};
-use crate::gait::trig::sin_cos;
+use crate::elementary::sin_cos;
 use crate::math::{Mat2, Vec2};
 
 /// Lengths and foot points of the leg: everything kinematics needs.

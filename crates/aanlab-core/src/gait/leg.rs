@@ -36,7 +36,7 @@
 //! ```
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::gait::kinematics::LegGeometry;
-use crate::gait::trig::{sin_cos, sin_cos2};
+use crate::elementary::{sin_cos, sin_cos2};
 use crate::math::{Mat2, Vec2};
 
 /// Winter 2009 Table 4.1: thigh (greater trochanter–knee) mass / body mass.

@@ -14,7 +14,6 @@
 //! - [`ellipse`]: stiffness-ellipse metrics and force fields (L-Appendix 1)
 //! - [`subject`]: virtual subjects (design.md 3.3)
 //! - [`session`]: the closed loop that steps them together
-//! - [`trig`]: sin/cos of joint angles (table + short polynomials, ≤ 1 ulp), two angles per SIMD evaluation
 pub mod aggf;
 pub mod contact;
 pub mod ellipse;
@@ -27,4 +26,3 @@ pub mod reference;
 pub mod session;
 pub mod stability;
 pub mod subject;
-pub mod trig;

@@ -39,7 +39,7 @@
 //!   clock is periodic with an integer number of ticks per cycle) — no Fourier series per tick;
 //!   the table also holds the swing window and swing progress of each tick;
 //! - one trigonometry evaluation per tick ([`LegTrig`]: one two-angle
-//!   [`crate::gait::trig::sin_cos2`]) of the true pose serves the plant's rigid-body terms, the
+//!   [`crate::elementary::sin_cos2`]) of the true pose serves the plant's rigid-body terms, the
 //!   body-weight support, the ankle/heel/toe kinematics and the contact (a private `FusedPlant`,
 //!   tested against `leg::forward_dynamics` + `contact::treadmill_contact`) *and* the
 //!   controller: the loop hands it `J(q)` and τ_comp in
@@ -675,7 +675,7 @@ impl FusedPlant {
     }
 
     /// The Jacobian of the ankle from the pose's trigonometry (same formula as
-    /// [`crate::gait::kinematics::jacobian`], bit-identical: the same [`crate::gait::trig`] values).
+    /// [`crate::gait::kinematics::jacobian`], bit-identical: the same [`crate::elementary`] values).
     #[inline]
     fn jacobian_trig(&self, tr: &LegTrig) -> Mat2 {
         Mat2::new(self.l1 * tr.c1 + self.l2 * tr.cp, -self.l2 * tr.cp, self.l1 * tr.s1 + self.l2 * tr.sp, -self.l2 * tr.sp)

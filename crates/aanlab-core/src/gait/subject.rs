@@ -424,7 +424,7 @@ fn scale_step_polar(x: &Vec2, v: &Vec2, a: &Vec2, theta_c: f64, s: [f64; 3]) -> 
     let th = theta_c + sc * dt;
     let thd = sc * td + sd * dt;
     let thdd = sc * tdd + 2.0 * sd * td + sdd * dt;
-    let (sn, cs) = crate::gait::trig::sin_cos(th);
+    let (sn, cs) = crate::elementary::sin_cos(th);
     let xs = r * sn;
     let us = r * cs;
     let xd = rd * sn + r * cs * thd;
@@ -649,7 +649,7 @@ struct Kin2 {
 impl Kin2 {
     #[inline]
     fn new(g: &LegGeometry, q: &Vec2) -> Self {
-        let ((s1, c1), (s12, c12)) = crate::gait::trig::sin_cos2(q.x, q.x - q.y);
+        let ((s1, c1), (s12, c12)) = crate::elementary::sin_cos2(q.x, q.x - q.y);
         Self { s1, c1, s12, c12, l1: g.thigh_length_m, l2: g.shank_length_m }
     }
     /// From an evaluated [`LegTrig`] (φ = q1 − q2 is the absolute shank angle).
