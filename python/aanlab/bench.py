@@ -292,13 +292,37 @@ def _status(enabled: bool, text: str):
     return Console(stderr=True).status(text)
 
 
+def _one_cpu():
+    """Pin the process to one CPU while a single-core comparison runs (Linux; a no-op elsewhere).
+
+    Both sides of a comparison run in this process, so both are pinned alike. Unpinned, a run on
+    the 2-vCPU development machine landed in a ≈ 40 % slower mode in about one process of three
+    (the same binary pinned to either CPU was always in the fast mode), which made the ratios
+    jump between runs."""
+    import contextlib
+
+    if not hasattr(os, "sched_setaffinity"):
+        return contextlib.nullcontext()
+
+    @contextlib.contextmanager
+    def pinned():
+        old = os.sched_getaffinity(0)
+        try:
+            os.sched_setaffinity(0, {max(old)})
+            yield
+        finally:
+            os.sched_setaffinity(0, old)
+
+    return pinned()
+
+
 def run_bench(repeat: int = 3, cycles: int = 50, study: bool = True, elbow: bool = True, pyloop: bool = True,
               echo: Callable[[str], None] = print, study_steps: int | None = None,
               study_subjects: list[str] | None = None, progress: bool = False) -> dict:
     """Run every comparison, echo one line each, return the numbers (JSON-compatible).
     ``progress`` shows a spinner on stderr during each measurement."""
     res: dict[str, Any] = {"repeat": repeat, "cycles": cycles, "comparisons": []}
-    with _status(progress, f"timing the gait session and MuJoCo ({cycles} cycles, best of {repeat}) ..."):
+    with _status(progress, f"timing the gait session and MuJoCo ({cycles} cycles, best of {repeat}) ..."), _one_cpu():
         comps = bench_gait(cycles=cycles, repeat=repeat, pyloop=pyloop)
     for c in comps:
         echo(format_comparison(c))
@@ -309,7 +333,7 @@ def run_bench(repeat: int = 3, cycles: int = 50, study: bool = True, elbow: bool
         echo(format_study(s))
         res["study"] = s
     if elbow:
-        with _status(progress, "timing the elbow session ..."):
+        with _status(progress, "timing the elbow session ..."), _one_cpu():
             c, line = bench_elbow_line(repeat=repeat)
         echo(line)
         if c is not None:
@@ -320,7 +344,7 @@ def run_bench(repeat: int = 3, cycles: int = 50, study: bool = True, elbow: bool
                                 extra={"sim_s": c.extra.get("reps_sim_s")})
                 echo(format_comparison(cr))
                 res["comparisons"].append({**asdict(cr), "ratio": cr.ratio})
-            with _status(progress, "timing the elbow study on 1 core ..."):
+            with _status(progress, "timing the elbow study on 1 core ..."), _one_cpu():
                 from aanlab.elbow.session import bench_elbow_study
 
                 st = bench_elbow_study(repeats=repeat)
