@@ -227,7 +227,7 @@ impl ArmParams {
     /// (e^{x_lo}, e^{x_hi}) of the end stops (bounded continuation beyond the cap, 0 far away).
     /// One exponential per call: x_lo + x_hi = −(θ_max − θ_min)/w is constant, so where both
     /// matter the farther one is e^{−span/w} divided by the nearer one (equal up to rounding).
-    #[inline]
+    #[inline(always)] // once per tick in the loops, where LLVM left it out of line
     fn end_stop_exponentials(&self, theta_rad: f64) -> (f64, f64) {
         let s = &self.spec;
         let lo = (s.theta_min_rad - theta_rad) * self.inv_width;
@@ -336,7 +336,7 @@ pub fn step(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s: f6
 
 /// [`step`] with sin θ of the current angle supplied by the caller (a loop that already has it
 /// for other models of the same joint saves the evaluation). `sin_theta` must be `sin(state.theta_rad)`.
-#[inline]
+#[inline(always)] // the loops' hot path: one call per tick
 pub fn step_sin(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s: f64, sin_theta: f64) {
     let total = input.total();
     let tau = if total.is_finite() { total } else { 0.0 };

@@ -899,6 +899,8 @@ struct StepConsts {
     inv_pulley: f64,
     /// Anti-windup bound of the admittance integrator, ω_max/K_i (N·m·s).
     adm_integral_limit: f64,
+    /// Gravity torque at θ_rest, the end of the Extension ramp (N·m; a sine per tick saved).
+    tau_rest_nm: f64,
 }
 
 impl StepConsts {
@@ -911,6 +913,7 @@ impl StepConsts {
             inv_dt: 1.0 / dt,
             inv_pulley: 1.0 / p.pulley_radius_m,
             adm_integral_limit: if p.ki_rad_s2_per_nm > 0.0 { p.motor_velocity_max_rad_s / p.ki_rad_s2_per_nm } else { 0.0 },
+            tau_rest_nm: p.arm_torque_nm(p.theta_rest_rad, 0.0),
         }
     }
 }
@@ -1264,6 +1267,7 @@ impl ElbowController {
         }
     }
 
+    #[inline(always)] // every tick of every phase
     fn set_refs(&mut self, theta: f64, theta_dot: f64, theta_ddot: f64, gain_fes: f64) {
         let sin = if self.memo.theta.to_bits() == theta.to_bits() { self.memo.sin } else { elementary::sin(theta) };
         let tau = self.params.arm_torque_sin_nm(sin, theta_ddot); // E-Eq 2.2
@@ -1385,7 +1389,7 @@ impl ElbowController {
                 let t = s.t_phase_s;
                 let sh = min_jerk_shape(self.params.extension_duration_s, t);
                 let lin = (1.0 - t / self.params.extension_duration_s).clamp(0.0, 1.0);
-                let tau_rest = self.params.arm_torque_nm(self.params.theta_rest_rad, 0.0);
+                let tau_rest = self.k.tau_rest_nm;
                 let tau_d = s.ext_tau_entry_nm * (1.0 - sh) + tau_rest * sh;
                 let g = s.ext_gain_entry * lin;
                 let mgl = self.params.arm_mass_kg * self.params.g_m_s2 * self.params.arm_lc_m;

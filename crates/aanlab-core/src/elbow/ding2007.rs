@@ -491,7 +491,7 @@ pub fn advance(params: &Ding2007Params, state: &mut Ding2007State, dt_s: f64) {
 /// dF/dt = −F/τ1 and dμ/dt = (1 − μ)/T_rec, advanced by their exact solutions
 /// (F ← F e^{-h/τ1}, 1 − μ ← (1 − μ) e^{-h/T_rec}) instead of RK4 (which agrees with them to
 /// ~1e-9 relative per 1-ms step).
-#[inline]
+#[inline(always)] // the loops' per-tick muscle step: inlined into `step_with`'s few call sites
 pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &AdvanceConsts) {
     let p = &params.spec;
     let h = k.h;
@@ -578,6 +578,65 @@ pub fn step_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Advance
         apply_pulse(params, state, p);
     }
     advance_with(params, state, k);
+}
+
+/// Peak force (N) over ticks `from..n` of a train of `pulse` every `period` (≥ 1) ticks from tick 0,
+/// stepped by `k`, starting from `state` with CN = S = F = 0 and its fatigue states A, τ1, Km, μ
+/// held fixed (a frozen muscle: the session's capacity tests). Same equations and RK4 as
+/// [`advance_with`] on F alone (the frozen states' derivatives are zero), so it equals stepping a
+/// copy of `state` with fatigue and fitness switched off up to rounding, at a fraction of the cost:
+/// x = CN/(Km + CN) of a step's end is reused as the next step's start (CN is continuous).
+/// Allocation-free.
+pub fn frozen_train_peak_n(params: &Ding2007Params, state: &Ding2007State, k: &AdvanceConsts, pulse: Pulse,
+                           period: u64, n: u64, from: u64) -> f64 {
+    let p = &params.spec;
+    let (a, tau1, km, mu) = (state.a_n_per_s, state.tau1_s, state.km, state.fitness);
+    let drive = params.pw_factor(pulse.width_s) * params.current_factor(pulse.current_amp);
+    let a_eff = if a > 0.0 { a * drive * mu } else { 0.0 };
+    let inv_tau1 = 1.0 / tau1;
+    let xd = |cn: f64| -> (f64, f64) {
+        if cn > 0.0 {
+            let kappa = km + cn;
+            let d = tau1 * kappa + p.tau2_s * cn;
+            let q = 1.0 / (kappa * d);
+            (cn * d * q, kappa * kappa * q)
+        } else {
+            (0.0, inv_tau1)
+        }
+    };
+    let df = |(x, inv_d): (f64, f64), f: f64| a_eff * x - f * inv_d;
+    let (h, h2, h6) = (k.h, k.h_half, k.h_sixth);
+    let (mut cn, mut s, mut f, mut since) = (0.0f64, 0.0f64, 0.0f64, f64::INFINITY);
+    let mut x0 = xd(0.0);
+    let mut peak = 0.0f64;
+    let mut phase = 0u64;
+    for i in 0..n {
+        if phase == 0 {
+            s += params.r_i(km, since);
+            since = 0.0;
+        }
+        phase += 1;
+        if phase == period {
+            phase = 0;
+        }
+        let cn_mid = (cn + s * (0.5 * k.h_over_tc)) * k.e_half;
+        let cn_end = (cn + s * k.h_over_tc) * k.e_full;
+        let (x_mid, x_end) = (xd(cn_mid), xd(cn_end));
+        let k1 = df(x0, f);
+        let k2 = df(x_mid, f + h2 * k1);
+        let k3 = df(x_mid, f + h2 * k2);
+        let k4 = df(x_end, f + h * k3);
+        let fnew = f + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        f = if fnew > 0.0 { fnew } else { 0.0 };
+        cn = cn_end;
+        s *= k.e_full;
+        since += h;
+        x0 = x_end;
+        if i >= from && f > peak {
+            peak = f;
+        }
+    }
+    peak
 }
 
 /// Advance by `duration_s` in equal sub-steps no longer than `max_dt_s`.
@@ -861,6 +920,34 @@ mod tests {
             }
         }
         panic!("the muscle never reached the decay mode");
+    }
+
+    #[test]
+    fn frozen_train_matches_stepping_a_frozen_muscle() {
+        // a fatigued state (A, τ1, Km, μ away from rest): the F-only recursion against step_with
+        // on a copy with the fatigue and fitness rates off (τ_fat huge: A, τ1, Km drift < 1e-12)
+        let base = Ding2007Params::biceps();
+        let mut st = Ding2007State::rest(&base);
+        st.a_n_per_s *= 0.7;
+        st.tau1_s *= 1.3;
+        st.km *= 1.2;
+        st.fitness = 0.9;
+        let spec = Ding2007Spec { fatigue_rate_scale: 0.0, tau_fat_s: 1e12, fitness_enabled: false, ..*base.spec() };
+        let frozen = Ding2007Params::new(spec).unwrap();
+        let k = AdvanceConsts::new(&base, 1e-3);
+        let pulse = Pulse::new(300e-6, 0.05).unwrap();
+        for (period, n, from) in [(30u64, 2000u64, 1500u64), (25, 700, 0), (1, 50, 10)] {
+            let mut s = Ding2007State { cn: 0.0, force_n: 0.0, pulse_sum: 0.0, since_pulse_s: f64::INFINITY, ..st };
+            let mut peak = 0.0f64;
+            for i in 0..n {
+                step_with(&frozen, &mut s, &k, if i % period == 0 { Some(pulse) } else { None });
+                if i >= from && s.force_n > peak {
+                    peak = s.force_n;
+                }
+            }
+            let fast = frozen_train_peak_n(&base, &st, &k, pulse, period, n, from);
+            assert!(peak > 0.0 && (fast - peak).abs() <= 1e-11 * peak, "{period}: {fast} vs {peak}");
+        }
     }
 
     #[test]

@@ -340,7 +340,7 @@ pub fn cable_tension_n(params: &ExosuitParams, stretch_m: f64, stretch_rate_m_pe
 }
 
 /// Motor-side tension (N) from arm-side tension T for output speed ω (capstan law, smoothed sign).
-#[inline]
+#[inline(always)] // once per exosuit sub-step (every tick)
 pub fn motor_side_tension_n(params: &ExosuitParams, tension_n: f64, speed_rad_per_s: f64) -> f64 {
     if tension_n == 0.0 {
         return tension_n; // slack or detached cable: nothing to scale (skips tanh and exp)
@@ -376,7 +376,12 @@ pub fn step_sc(params: &ExosuitParams, state: &mut ExosuitState, input: &Exosuit
     let n = s.substeps.max(1);
     let mut out = ExosuitOutput { moment_arm_m: p, ..Default::default() };
     // one motor/cable sub-step of length h; returns (τ_motor, T_arm, T_motor-side, stretch)
-    let substep = |state: &mut ExosuitState, h: f64| -> (f64, f64, f64, f64) {
+    // (a function, not a closure, so that it can be forced inline: LLVM kept the closure out of
+    // line, a call per tick)
+    #[inline(always)]
+    fn substep(params: &ExosuitParams, state: &mut ExosuitState, enabled: bool, w_ref: f64, l: f64, p: f64,
+               theta_dot: f64, h: f64) -> (f64, f64, f64, f64) {
+        let s = &params.spec;
         let w = state.motor_speed_rad_per_s;
         let stretch = l + s.pulley_radius_m * state.motor_angle_rad - state.cable_offset_m;
         // dL/dt = −P θ̇ (P = −dL/dθ)
@@ -385,7 +390,7 @@ pub fn step_sc(params: &ExosuitParams, state: &mut ExosuitState, input: &Exosuit
         let t_mot = motor_side_tension_n(params, t_arm, w);
         // velocity loop (PI, conditional integration as anti-windup)
         let err = w_ref - w;
-        let tau = if input.enabled {
+        let tau = if enabled {
             let raw = params.kp * err + params.ki * state.integrator_rad;
             let lim = params.torque_limit_nm(w, if raw >= 0.0 { 1.0 } else { -1.0 });
             let sat = raw.clamp(-lim, lim);
@@ -401,7 +406,8 @@ pub fn step_sc(params: &ExosuitParams, state: &mut ExosuitState, input: &Exosuit
         state.motor_speed_rad_per_s = w + h * acc;
         state.motor_angle_rad += h * state.motor_speed_rad_per_s;
         (tau, t_arm, t_mot, stretch)
-    };
+    }
+    let substep = |state: &mut ExosuitState, h: f64| substep(params, state, input.enabled, w_ref, l, p, theta_dot, h);
     // the outputs are those of the first sub-step (the tensions acting over the arm's step)
     let (tau0, t_arm_first, t_mot_first, stretch0) = if n == 1 { substep(state, dt_s) } else { substep(state, dt_s / n as f64) };
     let mut tau_sum = tau0;

@@ -304,8 +304,9 @@ impl CalibrationSweep {
 
     /// [`Self::step`] with `sin_theta = sin(theta_rad)` supplied by a caller that already has it
     /// (the session's plant keeps sin θ of the arm angle).
+    #[inline]
     pub fn step_sin(&mut self, theta_rad: f64, theta_dot_rad_s: f64, sin_theta: f64) -> f64 {
-        let p = self.params;
+        let p = &self.params;
         let dt = p.dt_s;
         let theta_ddot = if self.has_prev && theta_dot_rad_s.is_finite() {
             (theta_dot_rad_s - self.prev_theta_dot) / dt

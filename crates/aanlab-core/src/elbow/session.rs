@@ -700,6 +700,8 @@ pub struct ElbowSession {
     current_amp: f64,
     /// Decay factors of the muscle's 1-tick step (precomputed once).
     muscle_k: AdvanceConsts,
+    /// [`Self::fes_capacity_nm`] of the rested muscle (the same for every run; set by `new`).
+    capacity_rested_nm: f64,
 }
 
 /// The few controller-state fields the session reads each tick (copying the whole state would cost).
@@ -970,10 +972,25 @@ impl ElbowSession {
         in_range("session.current_margin", spec.current_margin, 0.1, 10.0, "in [0.1, 10]")?;
         let muscle_k = AdvanceConsts::new(&muscle, dt_s);
         let mut session = Self { spec, subject, arm, muscle, exo, ctrl, cal, dt_s, pulse_period_ticks,
-                                 current_amp: subject.current_amp(), muscle_k };
+                                 current_amp: subject.current_amp(), muscle_k, capacity_rested_nm: f64::NAN };
+        let rest = Ding2007State::rest(&session.muscle);
+        let mut tau_ref = f64::NAN;
         if spec.tune_current {
-            session.current_amp = session.tuned_current_amp();
+            let (amp, t) = session.tuning();
+            session.current_amp = amp;
+            tau_ref = t;
         }
+        // F is linear in A·g(PW)·λ(I) (dF/dt = A g λ μ x(CN) − F/(τ1 + τ2 x), x independent of F),
+        // so the rested 500-µs capacity is the tuning's rested 250-µs/λ = 1 torque scaled by the
+        // drive ratio (equal to a fresh simulation up to rounding; one 2-s train less per session)
+        let m = &session.muscle;
+        let drive = |pw_us: f64, amp: f64| m.pw_factor(pw_us * 1e-6) * m.current_factor(amp);
+        let d_ref = drive(250.0, m.spec().current_ref_amp);
+        session.capacity_rested_nm = if tau_ref > 0.0 && tau_ref.is_finite() && d_ref > 0.0 {
+            tau_ref * (drive(PW_LIMIT_US, session.current_amp) / d_ref)
+        } else {
+            session.fes_capacity_nm(&rest)
+        };
         Ok(session)
     }
 
@@ -1000,6 +1017,20 @@ impl ElbowSession {
         }
     }
 
+    /// [`Self::biceps_moment_arm_m`] with `sin_theta = elementary::sin(theta_rad)` given (the
+    /// plant's cached sin θ; bit-identical result, one sine less per tick).
+    #[inline]
+    fn biceps_moment_arm_sin(&self, theta_rad: f64, sin_theta: f64) -> f64 {
+        let (r0, r1) = (self.spec.biceps_moment_arm_ext_m, self.spec.biceps_moment_arm_peak_m);
+        if r0 == r1 || theta_rad <= 0.0 {
+            r0
+        } else if theta_rad >= core::f64::consts::FRAC_PI_2 {
+            r1
+        } else {
+            r0 + (r1 - r0) * sin_theta
+        }
+    }
+
     /// Stimulation current used (A): tuned (see `tune_current`) or the E-Table 3.1 value.
     pub fn current_amp(&self) -> f64 {
         self.current_amp
@@ -1008,29 +1039,12 @@ impl ElbowSession {
     /// Steady isometric FES torque (N·m) at θ = 90° for a 2-s train of `pw_us` pulses at
     /// `current_amp` and the stimulation frequency, with the fatigue states of `state` frozen (A,
     /// τ1, Km, μ — μ enters through A_eff): the peak of the force over the last 0.5 s (fused
-    /// tetanus) × r(90°).
+    /// tetanus) × r(90°). Integrated by [`ding2007::frozen_train_peak_n`] (F alone: the current
+    /// tuning and the capacity tests of every session run it).
     pub fn steady_fes_torque_nm(&self, state: &Ding2007State, pw_us: f64, current_amp: f64) -> f64 {
-        let mut s = *state;
-        s.force_n = 0.0;
-        s.cn = 0.0;
-        s.pulse_sum = 0.0;
-        s.since_pulse_s = f64::INFINITY;
-        let mut spec = *self.muscle.spec();
-        spec.fatigue_rate_scale = 0.0;
-        spec.tau_fat_s = 1e12;
-        spec.fitness_enabled = false;
-        let Ok(frozen) = Ding2007Params::new(spec) else { return f64::NAN };
         let Ok(pulse) = Pulse::new(pw_us.clamp(0.0, PW_LIMIT_US) * 1e-6, current_amp) else { return f64::NAN };
-        let period = self.pulse_period_ticks;
-        let mut peak = 0.0f64;
         let n = libm::ceil(2.0 / self.dt_s) as u64;
-        for i in 0..n {
-            let pl = if i % period == 0 { Some(pulse) } else { None };
-            ding2007::step_with(&frozen, &mut s, &self.muscle_k, pl);
-            if i >= n * 3 / 4 && s.force_n > peak {
-                peak = s.force_n;
-            }
-        }
+        let peak = ding2007::frozen_train_peak_n(&self.muscle, state, &self.muscle_k, pulse, self.pulse_period_ticks, n, n * 3 / 4);
         peak * self.biceps_moment_arm_m(core::f64::consts::FRAC_PI_2)
     }
 
@@ -1044,21 +1058,30 @@ impl ElbowSession {
     /// model is proportional to its recruitment factor λ(I), so λ* = margin · m g l_c / τ(λ = 1)
     /// and I = Is + atanh(λ*/norm − cr)/bs, clamped to the curve's range [0, 0.2] A.
     pub fn tuned_current_amp(&self) -> f64 {
+        self.tuning().0
+    }
+
+    /// ([`Self::tuned_current_amp`], the rested torque τ(λ = 1) at 250 µs it is derived from).
+    fn tuning(&self) -> (f64, f64) {
         let m = self.muscle.spec();
         let rest = Ding2007State::rest(&self.muscle);
         let tau_ref = self.steady_fes_torque_nm(&rest, 250.0, m.current_ref_amp);
         let need = self.spec.current_margin * self.arm.gravity_torque(core::f64::consts::FRAC_PI_2).abs();
         if !(tau_ref > 0.0) || !(need > 0.0) {
-            return self.subject.current_amp();
+            return (self.subject.current_amp(), tau_ref);
         }
         let lambda = need / tau_ref;
         let norm = libm::tanh(m.recruit_slope_per_amp * (m.current_ref_amp - m.current_sat_amp)) + m.recruit_offset;
         let x = lambda * norm - m.recruit_offset;
         let x = x.clamp(-0.999_999, 0.999_999);
         let i = m.current_sat_amp + libm::atanh(x) / m.recruit_slope_per_amp;
-        i.clamp(0.0, 0.2)
+        (i.clamp(0.0, 0.2), tau_ref)
     }
 
+    /// One plant tick: stimulator, muscle, subject, EMG, exosuit (if `motor` is given), arm.
+    /// Returns (τ_FES, pulse delivered, subject output). Always inlined: its three call sites
+    /// (trial, sweeps, rest) pass constant `motor`/`spasm_nm`/`lost_stim` the compiler folds.
+    #[inline(always)]
     fn plant_step(&self, pl: &mut Plant, pw_cmd: Option<f64>, motor: Option<(f64, bool)>, spasm_nm: f64,
                   lost_stim: bool) -> (f64, bool, subject::SubjectOutput) {
         let dt = self.dt_s;
@@ -1100,7 +1123,7 @@ impl ElbowSession {
             ding2007::step_with(&self.muscle, &mut pl.muscle, &self.muscle_k, pulse);
         }
         // force → elbow torque: F · f_v(shortening speed r θ̇) · r(θ)
-        let r = self.biceps_moment_arm_m(pl.arm.theta_rad);
+        let r = self.biceps_moment_arm_sin(pl.arm.theta_rad, pl.sc.0);
         let fv = if force_before > 0.0 && self.spec.biceps_v_max_m_per_s > 0.0 {
             force_velocity_factor(r * pl.arm.theta_dot_rad_per_s, self.spec.biceps_v_max_m_per_s)
         } else {
@@ -1112,9 +1135,9 @@ impl ElbowSession {
             pl.emg_out = emg::step(self.subject.emg(), &mut pl.emg, so.activation, stim_on, dt);
         } else {
             // calibration / post-test: nobody reads the EMG; keep only the stimulation clock
-            // that decides when the stimulator delivers EMG again (≈ 3 s after stimulation)
+            // that decides when the stimulator delivers EMG again (≈ 3 s after stimulation).
+            // `pl.emg_out` stays at its default (see `clear_outputs`)
             pl.emg.time_since_stim_s = if stim_on { 0.0 } else { pl.emg.time_since_stim_s + dt };
-            pl.emg_out = emg::EmgOutput::default();
         }
         let tau_exo = match motor {
             Some((w, en)) => {
@@ -1128,10 +1151,7 @@ impl ElbowSession {
                 pl.exo_out = exosuit::step_sc(&self.exo, &mut pl.exo, &input, dt, sc);
                 pl.exo_out.elbow_torque_nm
             }
-            None => {
-                pl.exo_out = ExosuitOutput::default();
-                0.0
-            }
+            None => 0.0, // exosuit not worn: `pl.exo_out` stays at its default (see `clear_outputs`)
         };
         let input = ArmInput {
             fes_torque_nm: tau_fes,
@@ -1154,6 +1174,13 @@ impl ElbowSession {
         (tau_fes, pulse.is_some(), so)
     }
 
+    /// Reset the exosuit and EMG outputs before a segment without exosuit (calibration, rest,
+    /// post-test): `plant_step` without a motor command leaves them untouched.
+    fn clear_outputs(pl: &mut Plant) {
+        pl.exo_out = ExosuitOutput::default();
+        pl.emg_out = emg::EmgOutput::default();
+    }
+
     /// Dynamic Arm Module on the true kinematics (uses the plant's cached sin θ).
     fn arm_torque(&self, pl: &Plant) -> f64 {
         self.arm.inverse_dynamics_sin(pl.sc.0, pl.arm.theta_ddot_rad_per_s2)
@@ -1166,6 +1193,7 @@ impl ElbowSession {
         let Ok(mut sweep) = CalibrationSweep::new(params) else { return out };
         let record = sink.ticks_enabled() && self.spec.record_calibration_ticks;
         let every = self.spec.record_every as u64;
+        Self::clear_outputs(pl);
         while !sweep.done() {
             let pw = sweep.step_sin(pl.arm.theta_rad, pl.arm.theta_dot_rad_per_s, pl.sc.0);
             let (tau_fes, pulse, so) = self.plant_step(pl, Some(pw), None, 0.0, false);
@@ -1254,7 +1282,7 @@ impl ElbowSession {
             trial_duration_s: 0.0,
         };
 
-        summary.capacity_rested_nm = self.fes_capacity_nm(&pl.muscle);
+        summary.capacity_rested_nm = self.capacity_rested_nm;
         // ---------------------------------------------------------------- calibration
         if spec.run_calibration {
             let levels = self.run_sweep(&mut pl, self.cal, Segment::Calibration, sink);
@@ -1281,6 +1309,7 @@ impl ElbowSession {
             sink.event(&ElbowEventRecord { t_s: pl.t_s, segment: 0, rep: 0, code: ElbowEventCode::CalibrationDone, a, b, c });
             // the subject rests (muscle recovers) while the exosuit is put on: EMG readable again
             let rest_ticks = libm::ceil(self.cal.rest_s / dt) as u64;
+            Self::clear_outputs(&mut pl);
             for _ in 0..rest_ticks {
                 self.plant_step(&mut pl, Some(0.0), None, 0.0, false);
             }
@@ -1289,7 +1318,14 @@ impl ElbowSession {
             ding2007::advance(&self.muscle, &mut pl.muscle, pl.idle_s);
             pl.idle_s = 0.0;
         }
-        summary.capacity_pre_nm = self.fes_capacity_nm(&pl.muscle);
+        // without calibration the muscle is still the rested one (bit for bit): no second test
+        let rest = Ding2007State::rest(&self.muscle);
+        let fatigue_states = |s: &Ding2007State| [s.a_n_per_s, s.tau1_s, s.km, s.fitness].map(f64::to_bits);
+        summary.capacity_pre_nm = if fatigue_states(&pl.muscle) == fatigue_states(&rest) {
+            self.capacity_rested_nm
+        } else {
+            self.fes_capacity_nm(&pl.muscle)
+        };
         let [a, b, c] = summary.curve_abc;
         let curve = FesCurve::new(a, b, c, PW_LIMIT_US).unwrap_or_default();
 

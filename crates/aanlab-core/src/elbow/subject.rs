@@ -329,7 +329,7 @@ pub fn relax(state: &mut SubjectState) {
 }
 
 /// Advance the subject by `dt_s`. Allocation-free.
-#[inline]
+#[inline(always)] // one call per loop tick
 pub fn step(params: &SubjectParams, state: &mut SubjectState, dt_s: f64) -> SubjectOutput {
     let s = &params.spec;
     // OU relaxed torque: exact discretisation over the elapsed time, updated every TONE_UPDATE_S
