@@ -1,5 +1,5 @@
-//! Elementary functions for the 1 kHz loops: [`exp`], [`sin`], [`cos`], [`sin_cos`] and the
-//! two-angle [`sin_cos2`].
+//! Elementary functions for the 1 kHz loops: [`exp`], [`sin`], [`cos`], [`sin_cos`], the
+//! two-angle [`sin_cos2`] and [`atan2`].
 //!
 //! Why not `libm` alone: libm's routines (the fdlibm/musl algorithms) are accurate to < 1 ulp for
 //! *every* double, and pay for it with a general argument reduction (`rem_pio2` for |x| > π/4),
@@ -19,6 +19,9 @@
 //!   digits) and Taylor polynomials of degree 7 and 6 in d (next terms < 1e-20 relative). For
 //!   |x| > 4 and non-finite x: `libm`. [`sin_cos2`] does two angles in two SIMD lanes with the
 //!   same operations (same bits).
+//! - `atan2`: octant reduction to t ∈ [0, 1], a table of atan(k/32) (`tools/atan_table.py`) and a
+//!   degree-9 odd polynomial in d = (t − k/32)/(1 + t k/32), |d| ≤ 1/64; within 2 ulp of libm
+//!   (tested). Zeros on both sides, ±∞ and NaN: `libm::atan2`.
 //!
 //! The tests measure the error against `libm` (itself < 1 ulp from the true value): exp within
 //! 1 ulp on [−40, 40]; sin/cos on [−4, 4] within 2 ulp wherever |f| ≥ 0.01 and within 1e-17
@@ -402,6 +405,85 @@ pub fn cos(x: f64) -> f64 {
     sin_cos(x).1
 }
 
+/// `atan(k/32)` for k = 0 … 32, correctly rounded (tools/atan_table.py).
+#[allow(clippy::approx_constant)]
+const ATAN_TABLE: [f64; 33] = [
+    0.0,
+    0.031239833430268277,
+    0.06241880999595735,
+    0.09347678115858947,
+    0.12435499454676144,
+    0.15499674192394097,
+    0.18534794999569476,
+    0.21535769969773805,
+    0.24497866312686414,
+    0.2741674511196588,
+    0.3028848683749714,
+    0.3310960767041321,
+    0.35877067027057225,
+    0.38588266939807375,
+    0.4124104415973873,
+    0.43833655985795783,
+    0.4636476090008061,
+    0.48833395105640554,
+    0.5123894603107377,
+    0.5358112379604637,
+    0.5585993153435624,
+    0.5807563535676704,
+    0.6022873461349642,
+    0.6231993299340659,
+    0.6435011087932844,
+    0.6632029927060933,
+    0.6823165548747481,
+    0.7008544078844502,
+    0.7188299996216245,
+    0.7362574289814281,
+    0.7531512809621944,
+    0.7695264804056583,
+    0.7853981633974483,
+];
+
+/// π/2 and π split into a double and the rest (for the quadrant corrections of [`atan2`]).
+const PIO2_HI: f64 = 1.5707963267948966;
+const PIO2_LO: f64 = 6.123233995736766e-17;
+const PI_HI: f64 = 3.141592653589793;
+const PI_LO: f64 = 1.2246467991473532e-16;
+
+/// atan2(y, x) (rad, in [−π, π]). For finite arguments not both zero: t = min/max of |y|, |x|
+/// ∈ [0, 1], k = round(32t), atan t = atan(k/32) + atan d with d = (t − k/32)/(1 + t·k/32),
+/// |d| ≤ 1/64 (t − k/32 is exact by Sterbenz' lemma), the table [`ATAN_TABLE`] (correctly
+/// rounded, `tools/atan_table.py`) and the odd Taylor polynomial of degree 9 in d (next term
+/// < 1e-19 relative); then the octant and quadrant by π/2 − r, π − r (split constants) and the
+/// sign of y. ≈ 35 instructions instead of ≈ 110 for `libm::atan2`; within 2 ulp of libm
+/// (tested). Zeros on both sides, ±∞ and NaN: `libm::atan2`. Why: the gait subject's intended
+/// path needs two per plan node (hip→ankle angle and hip angle).
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (libm::fabs(x), libm::fabs(y));
+    let swap = ay > ax;
+    let (num, den) = if swap { (ax, ay) } else { (ay, ax) };
+    // also false for NaN (then swap is false and den or num is the NaN)
+    if !(den > 0.0 && den <= f64::MAX && num <= f64::MAX) {
+        return libm::atan2(y, x);
+    }
+    let t = num / den;
+    // k = round(32t) ∈ 0..=32 by the round-to-integer trick (a saturating `as usize` costs
+    // a dozen instructions more)
+    let v = t * 32.0 + ROUND_SHIFT;
+    let k = (v.to_bits().wrapping_sub(ROUND_SHIFT.to_bits()) as usize).min(32);
+    let tk = (v - ROUND_SHIFT) * (1.0 / 32.0);
+    let d = (t - tk) / (1.0 + t * tk);
+    let d2 = d * d;
+    let mut r = ATAN_TABLE[k] + (d + d * d2 * (-1.0 / 3.0 + d2 * (1.0 / 5.0 + d2 * (-1.0 / 7.0 + d2 * (1.0 / 9.0)))));
+    if swap {
+        r = (PIO2_HI - r) + PIO2_LO;
+    }
+    if x < 0.0 {
+        r = (PI_HI - r) + PI_LO;
+    }
+    if y.is_sign_negative() { -r } else { r }
+}
+
 /// Two f64 lanes: SSE2 registers on x86-64 (baseline there), plain pairs elsewhere. Each lane
 /// is ordinary IEEE arithmetic, so the lanes give the bits of the scalar expressions.
 #[cfg(target_arch = "x86_64")]
@@ -538,6 +620,25 @@ mod tests {
             let u = (i as f64 + 0.5 * ((i as f64 * 0.618_033_988_749_895) % 1.0)) / n as f64;
             lo + (hi - lo) * u.min(1.0)
         })
+    }
+
+    #[test]
+    fn atan2_within_two_ulp_of_libm() {
+        let mut worst: f64 = 0.0;
+        // all directions, radii from 1e-3 to 1e3, and the special values
+        for (i, a) in samples(-3.2, 3.2, 200_000).enumerate() {
+            let r = libm::pow(10.0, ((i % 7) as f64 - 3.0) * 1.0);
+            let (y, x) = (r * libm::sin(a), r * libm::cos(a));
+            let (f, g) = (atan2(y, x), libm::atan2(y, x));
+            worst = worst.max(ulps(f, g));
+        }
+        assert!(worst <= 2.0, "worst {worst} ulp");
+        for (y, x) in [(0.0, 0.0), (-0.0, 0.0), (0.0, -0.0), (-0.0, -0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (-0.0, -1.0),
+            (0.0, 1.0), (-0.0, 1.0), (f64::INFINITY, 1.0), (1.0, f64::NEG_INFINITY), (f64::NAN, 1.0), (1.0, f64::NAN),
+            (f64::INFINITY, f64::INFINITY), (1e-310, 1.0), (1.0, 1e-310), (1e300, -1e-300), (f64::MAX, f64::MAX)] {
+            let (f, g) = (atan2(y, x), libm::atan2(y, x));
+            assert!(f.to_bits() == g.to_bits() || ulps(f, g) <= 2.0, "atan2({y}, {x}) = {f} vs {g}");
+        }
     }
 
     #[test]

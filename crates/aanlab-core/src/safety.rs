@@ -154,18 +154,24 @@ impl Supervisor {
     #[inline(always)]
     fn detect(&self, t_s: f64, obs: &GaitObservation, cmd: &GaitCommand) -> FaultCode {
         let p = &self.params;
-        // Finiteness of all inputs in one branch: `0·v` is 0 for every finite v and NaN for ±∞
-        // or NaN, so the sum of the `0·v` is 0 exactly when every value is finite (no overflow
-        // possible, unlike summing the values themselves).
-        let z = |v: &Vec2| 0.0 * v.x + 0.0 * v.y;
-        let zo = |v: &Option<Vec2>| v.as_ref().map_or(0.0, z);
-        let zero = 0.0 * t_s + 0.0 * obs.t_s + 0.0 * obs.phase
-            + (z(&obs.q) + z(&obs.qd)) + (z(&obs.q_ref) + z(&obs.qd_ref))
-            + (zo(&obs.x_ref) + zo(&obs.xd_ref)) + (zo(&obs.tau_interaction_nm) + zo(&obs.f_interaction_n));
-        // (a precomputed `obs.jacobian` / `obs.tau_comp_nm` reaches the command's `x` / `tau_nm`,
-        // checked below)
-        if zero != 0.0 {
-            return FaultCode::NonFiniteInput;
+        // Finiteness of all inputs in one branch. Fast path: the plain sum is finite whenever
+        // every input is (a NaN or ±∞ makes it NaN or ±∞); only a non-finite sum — a non-finite
+        // input, or finite inputs that overflow — pays for the exact test, where `0·v` is 0 for
+        // every finite v and NaN for ±∞ or NaN (no overflow possible).
+        let o = |v: &Option<Vec2>| v.unwrap_or(Vec2::zeros());
+        let (xr, xdr, ti, fi) = (o(&obs.x_ref), o(&obs.xd_ref), o(&obs.tau_interaction_nm), o(&obs.f_interaction_n));
+        let sum = ((obs.q + obs.qd) + (obs.q_ref + obs.qd_ref)) + ((xr + xdr) + (ti + fi));
+        let s = (t_s + obs.t_s + obs.phase) + (sum.x + sum.y);
+        if s - s != 0.0 {
+            let z = |v: &Vec2| 0.0 * v.x + 0.0 * v.y;
+            let zero = 0.0 * t_s + 0.0 * obs.t_s + 0.0 * obs.phase
+                + (z(&obs.q) + z(&obs.qd)) + (z(&obs.q_ref) + z(&obs.qd_ref))
+                + (z(&xr) + z(&xdr)) + (z(&ti) + z(&fi));
+            // (a precomputed `obs.jacobian` / `obs.tau_comp_nm` reaches the command's `x` /
+            // `tau_nm`, checked below)
+            if zero != 0.0 {
+                return FaultCode::NonFiniteInput;
+            }
         }
         if t_s - obs.t_s > p.stale_timeout_s || obs.t_s < self.state.last_obs_t_s {
             return FaultCode::StaleInput;
@@ -184,8 +190,14 @@ impl Supervisor {
                 return FaultCode::InteractionForce;
             }
         }
-        if (z(&cmd.tau_nm) + z(&cmd.x) + z(&cmd.x_ref)) != 0.0 {
-            return FaultCode::NonFiniteCommand;
+        // the same two-stage finiteness test for the command
+        let c = (cmd.tau_nm + cmd.x) + cmd.x_ref;
+        let s = c.x + c.y;
+        if s - s != 0.0 {
+            let z = |v: &Vec2| 0.0 * v.x + 0.0 * v.y;
+            if (z(&cmd.tau_nm) + z(&cmd.x) + z(&cmd.x_ref)) != 0.0 {
+                return FaultCode::NonFiniteCommand;
+            }
         }
         let dx = cmd.x_ref - cmd.x;
         if dx.x * dx.x + dx.y * dx.y > p.max_ankle_deviation_m * p.max_ankle_deviation_m {
@@ -284,5 +296,33 @@ mod tests {
         cmd.tau_nm = Vec2::new(f64::INFINITY, 0.0);
         let out = s.filter(0.0005, &o, &cmd);
         assert!(out.safe_state && out.fault == FaultCode::NonFiniteCommand);
+    }
+
+    #[test]
+    fn finite_values_whose_sum_overflows_are_not_non_finite() {
+        // the fast finiteness test sums the inputs: finite values that overflow the sum must
+        // still be classified by the exact test (as the deviation they are), and a NaN or ∞
+        // anywhere, also next to huge values, as non-finite
+        let (mut c, mut s) = setup();
+        let mut o = obs(0.0, Vec2::new(1.5e308, 0.6));
+        o.qd = Vec2::new(1.5e308, 1.5e308);
+        let cmd = c.step(&o);
+        assert_eq!(s.filter(0.0, &o, &cmd).fault, FaultCode::JointDeviation);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let (_, mut s) = setup();
+            let mut o = obs(0.0, Vec2::new(0.3, 0.6));
+            o.xd_ref = Some(Vec2::new(1.5e308, bad));
+            assert_eq!(s.filter(0.0, &o, &cmd).fault, FaultCode::NonFiniteInput);
+            let (_, mut s) = setup();
+            let o = obs(0.0, Vec2::new(0.3, 0.6));
+            let mut cmd = c.step(&o);
+            cmd.x = Vec2::new(-1.5e308, bad);
+            cmd.tau_nm = Vec2::new(-1.5e308, 0.0);
+            assert_eq!(s.filter(0.0, &o, &cmd).fault, FaultCode::NonFiniteCommand);
+            // finite command values that overflow the sum: the ankle deviation, not non-finite
+            let (_, mut s) = setup();
+            cmd.x = Vec2::new(-1.5e308, 0.0);
+            assert_eq!(s.filter(0.0, &o, &cmd).fault, FaultCode::AnkleDeviation);
+        }
     }
 }

@@ -282,6 +282,13 @@ pub struct GaitController {
     pub state: GaitControllerState,
 }
 
+/// `x.is_finite()` in two instructions (`x − x` is 0 for finite x, NaN for ±∞ and NaN) instead of
+/// the five of the bit test: three uses per tick.
+#[inline(always)]
+fn finite(x: f64) -> bool {
+    x - x == 0.0
+}
+
 #[inline]
 fn smoothstep(u: f64) -> f64 {
     let u = u.clamp(0.0, 1.0);
@@ -339,11 +346,11 @@ impl GaitController {
     #[inline(always)]
     pub fn step(&mut self, obs: &GaitObservation) -> GaitCommand {
         // cycle boundary → AAN updates (once per cycle)
-        let cycle_ended = obs.phase.is_finite() && self.state.last_phase.is_finite() && obs.phase + 0.5 < self.state.last_phase;
+        let cycle_ended = finite(obs.phase) && finite(self.state.last_phase) && obs.phase + 0.5 < self.state.last_phase;
         if cycle_ended {
             self.end_cycle();
         }
-        if obs.phase.is_finite() {
+        if finite(obs.phase) {
             self.state.last_phase = obs.phase;
         }
         if obs.in_swing != self.state.last_in_swing {
@@ -380,7 +387,7 @@ impl GaitController {
         let (k_x, b_x) = self.hybrid.gains(sw);
         let tt = self.params.transfer_time_s;
         let u = if tt > 0.0 { (obs.t_s - self.state.switch_t_s) / tt } else { 1.0 };
-        let w_new = if u.is_finite() { smoothstep(u) } else { 1.0 };
+        let w_new = if finite(u) { smoothstep(u) } else { 1.0 };
         let target = if obs.in_swing { 1.0 } else { 0.0 };
         let w0 = self.state.weight_at_switch;
         let swing_weight = w0 + (target - w0) * w_new;

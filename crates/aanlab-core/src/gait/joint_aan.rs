@@ -23,8 +23,8 @@ pub const JOINT_WINDOWS: usize = 30;
 /// Window index of a gait phase in [0, 1) (phase ≥ 1 maps to the last window).
 #[inline]
 pub fn joint_window(phase: f64) -> usize {
-    let w = (phase * JOINT_WINDOWS as f64) as isize; // NaN → 0
-    w.clamp(0, JOINT_WINDOWS as isize - 1) as usize
+    // trunc(30 φ) clamped to 0..=29, NaN → 0
+    crate::gait::window_index(phase * JOINT_WINDOWS as f64, JOINT_WINDOWS as u32 - 1)
 }
 
 /// Parameters of the joint AAN.

@@ -158,6 +158,16 @@ impl FourierSeries {
     }
 }
 
+/// `(sin 2πu, cos 2πu)` by [`crate::elementary::sin_cos`]: 2πu = π + 2π(u − ½), and for the
+/// phases u ∈ [0, 1) the argument |2π(u − ½)| ≤ π lies in the table range (≈ 40 instructions
+/// instead of ≈ 100 for `libm::sincos` with its argument reduction); sin, cos(π + y) = −sin, −cos y.
+/// Within 1e-15 absolute of `libm::sincos(2πu)` (tested): the roundings of the two arguments.
+#[inline]
+fn sin_cos_turn(u: f64) -> (f64, f64) {
+    let (s, c) = crate::elementary::sin_cos(TAU * (u - 0.5));
+    (-s, -c)
+}
+
 /// One evaluation of the reference at a time instant: everything the loop needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReferenceSample {
@@ -211,18 +221,21 @@ struct Packed {
     wb: [[f64; 2]; MAX_HARMONICS],
     w2a: [[f64; 2]; MAX_HARMONICS],
     w2b: [[f64; 2]; MAX_HARMONICS],
+    // ω_k² alone (sample_mean's second derivative from its own a c + b s)
+    w2: [f64; MAX_HARMONICS],
     n: usize,
 }
 
 impl Packed {
     fn new(series: [&FourierSeries; 4]) -> Self {
         let (z4, z2) = ([[0.0; 4]; MAX_HARMONICS], [[0.0; 2]; MAX_HARMONICS]);
-        let mut p = Packed { a0: [0.0; 4], a: z4, b: z4, wa: z2, wb: z2, w2a: z2, w2b: z2, n: 0 };
+        let mut p = Packed { a0: [0.0; 4], a: z4, b: z4, wa: z2, wb: z2, w2a: z2, w2b: z2, w2: [0.0; MAX_HARMONICS], n: 0 };
         for (l, s) in series.iter().enumerate() {
             p.a0[l] = s.a0;
             p.n = p.n.max(s.n);
             for j in 0..s.n {
                 let w = TAU * (j + 1) as f64;
+                p.w2[j] = w * w;
                 p.a[j][l] = s.a[j];
                 p.b[j][l] = s.b[j];
                 if l < 2 {
@@ -367,14 +380,22 @@ impl ReferenceGait {
 
     /// Mean curves only at time `t_s`: [`Self::sample`]'s `q`, `q̇`, `q̈` (same recurrence, to
     /// rounding) without the SD series (`sd` = 0). For the subject's intended path, which needs
-    /// no SD: half the multiply-adds of [`Self::sample`].
+    /// no SD: half the multiply-adds of [`Self::sample`], and the table sin/cos
+    /// ([`sin_cos_turn`]) instead of `libm::sincos` (≤ 2 ulp apart: rounding-level differences).
     #[inline]
     pub fn sample_mean(&self, t_s: f64) -> ReferenceSample {
+        self.sample_mean_inlined(t_s)
+    }
+
+    /// [`Self::sample_mean`], always inlined (into the subject's plan-node loop: no call, no
+    /// sample returned through memory).
+    #[inline(always)]
+    pub(crate) fn sample_mean_inlined(&self, t_s: f64) -> ReferenceSample {
         let p = self.phase(t_s);
         let (u, du) = self.data_phase(p);
         let rate = du / self.period_s;
         let pk = &self.packed;
-        let (s1, c1) = libm::sincos(TAU * u);
+        let (s1, c1) = sin_cos_turn(u);
         let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
         let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
         let mut cg = [c1, c2, c2 * c1 - s2 * s1, c4];
@@ -387,11 +408,13 @@ impl ReferenceGait {
             for m in 0..4 {
                 let j = 4 * g + m;
                 let (c, s) = (cg[m], sg[m]);
-                let (a, b, wa, wb, w2a, w2b) = (&pk.a[j], &pk.b[j], &pk.wa[j], &pk.wb[j], &pk.w2a[j], &pk.w2b[j]);
+                let (a, b, wa, wb, w2) = (&pk.a[j], &pk.b[j], &pk.wa[j], &pk.wb[j], pk.w2[j]);
                 for l in 0..2 {
-                    f[l] += a[l] * c + b[l] * s;
+                    // the f'' term from the f term, −ω² (a c + b s): one product instead of two
+                    let v = a[l] * c + b[l] * s;
+                    f[l] += v;
                     d1[l] += wb[l] * c - wa[l] * s;
-                    d2[l] -= w2a[l] * c + w2b[l] * s;
+                    d2[l] -= w2 * v;
                 }
             }
             for m in 0..4 {
@@ -592,6 +615,21 @@ mod tests {
             assert!((fit.cos_coefficients()[k] - a).abs() < 1e-12, "a{}", k + 1);
             assert!((fit.sin_coefficients()[k] - b).abs() < 1e-12, "b{}", k + 1);
         }
+    }
+
+    #[test]
+    fn turn_sin_cos_matches_libm() {
+        // the phase trigonometry of sample_mean against libm of the rounded 2πu: within
+        // 1e-15 absolute (the roundings of the two arguments, 2πu up to 4.4e-16 and 2π(u − ½)
+        // up to 2.2e-16, and the table's ≤ 2 ulp)
+        let mut worst: f64 = 0.0;
+        for i in 0..=20000 {
+            let u = i as f64 / 20000.0 * (1.0 - f64::EPSILON);
+            let (s, c) = sin_cos_turn(u);
+            let (ls, lc) = libm::sincos(TAU * u);
+            worst = worst.max((s - ls).abs()).max((c - lc).abs());
+        }
+        assert!(worst <= 1e-15, "{worst:e}");
     }
 
     #[test]

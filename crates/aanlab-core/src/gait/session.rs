@@ -33,11 +33,11 @@
 //! unactuated leg stays within 0.5 % of m g L over 6 s without drift, and the trajectory
 //! converges at first order to an adaptive high-order solution (tests/test_session.py).
 //!
-//! # Cost (kept lean: ≈ 1130 instructions per tick with the hybrid AAN, ≈ 1060 with the joint
+//! # Cost (kept lean: ≈ 1005 instructions per tick with the hybrid AAN, ≈ 950 with the joint
 //! AAN, able-bodied subject, counted with callgrind; see `benches/gait.rs`)
 //! - the reference is tabulated per tick of the device cycle at construction (std builds; the
 //!   clock is periodic with an integer number of ticks per cycle) — no Fourier series per tick;
-//!   the table also holds the swing window and swing progress of each tick;
+//!   the table also holds the swing window and the mid-swing flag of each tick;
 //! - one trigonometry evaluation per tick ([`LegTrig`]: one two-angle
 //!   [`crate::elementary::sin_cos2`]) of the true pose serves the plant's rigid-body terms, the
 //!   body-weight support, the ankle/heel/toe kinematics and the contact (a private `FusedPlant`,
@@ -46,7 +46,8 @@
 //!   [`GaitObservation::jacobian`] / [`GaitObservation::tau_comp_nm`] (same formulas, same bits as
 //!   the controller's own evaluation; tested), unless a sensor fault is injected;
 //! - the subject evaluates its per-step plan, stored as one cubic per interval
-//!   ([`subject::start_cycle`]);
+//!   ([`subject::start_cycle`], whose 65 plan nodes per cycle — ≈ 90 instructions per tick —
+//!   use the table sin/cos and [`crate::elementary::atan2`]);
 //! - the controller step and the supervisor are inlined into the loop; the controller evaluates
 //!   the swing law only while it has weight (swing and the stance↔swing transfers);
 //! - nothing is allocated in [`GaitSession::run`] (tests/session_no_alloc.rs counts).
@@ -744,8 +745,8 @@ struct RefTick {
     qd: Vec2,
     x: Vec2,
     xd: Vec2,
-    /// Swing progress `(φ − sf)/(1 − sf)` (meaningful in swing).
-    progress: f64,
+    /// Swing progress `(φ − sf)/(1 − sf)` in [0.25, 0.75] (mid-swing, for the statistics).
+    mid_swing: bool,
     /// Swing window of the controller at this phase (`GaitController::swing_window_of`,
     /// clamped to the window count).
     swing_window: u8,
@@ -874,7 +875,8 @@ impl GaitSession {
 
     /// Session time (s).
     pub fn time_s(&self) -> f64 {
-        self.tick as f64 * self.params.dt_s
+        // ticks < 2⁶³: through i64 the conversion is one instruction (five for u64), same value
+        self.tick as i64 as f64 * self.params.dt_s
     }
 
     /// The controller (read access: AAN states, parameters).
@@ -932,7 +934,7 @@ impl GaitSession {
         let n_win = params.controller_params.hybrid_aan.n_windows;
         let sw = swing_window((p - csf) / (1.0 - csf), n_win).min(n_win - 1) as u8;
         let sf = r.stance_fraction();
-        RefTick { phase: p, in_swing: p >= sf, q, qd, x: ankle_from_jacobian(&j), xd: j * qd, progress: (p - sf) / (1.0 - sf), swing_window: sw }
+        RefTick { phase: p, in_swing: p >= sf, q, qd, x: ankle_from_jacobian(&j), xd: j * qd, mid_swing: (0.25..=0.75).contains(&((p - sf) / (1.0 - sf))), swing_window: sw }
     }
 
     /// The reference at the current tick: from the per-tick table (std) or evaluated (no_std).
@@ -1059,7 +1061,7 @@ impl GaitSession {
                     acc.err_max = acc.err_max.max(en);
                     acc.swing_ticks += 1;
                     acc.min_toe = acc.min_toe.min(contact0.toe_height_m);
-                    if (0.25..=0.75).contains(&rt.progress) {
+                    if rt.mid_swing {
                         acc.mid_toe = acc.mid_toe.min(contact0.toe_height_m);
                     }
                     if any_contact {

@@ -403,7 +403,8 @@ pub fn ankle_angle_center(g: &LegGeometry, reference: &ReferenceGait) -> f64 {
 /// Step scaling in polar coordinates about the hip: the angle θ of the hip→ankle line is scaled
 /// about `theta_c` by `s(t)` (with `ṡ`, `s̈`), the distance r (the knee angle) is kept. Takes and
 /// returns the ankle position, velocity and acceleration.
-#[inline]
+/// Always inlined (once per plan node, in [`start_cycle`]).
+#[inline(always)]
 fn scale_step_polar(x: &Vec2, v: &Vec2, a: &Vec2, theta_c: f64, s: [f64; 3]) -> (Vec2, Vec2, Vec2) {
     // p = (x, u) with u = −y (down positive): θ = atan2(x, u), r = |p|
     let p = Vec2::new(x.x, -x.y);
@@ -411,7 +412,7 @@ fn scale_step_polar(x: &Vec2, v: &Vec2, a: &Vec2, theta_c: f64, s: [f64; 3]) -> 
     let pa = Vec2::new(a.x, -a.y);
     let r2 = p.norm_squared();
     let r = libm::sqrt(r2);
-    let theta = libm::atan2(p.x, p.y);
+    let theta = crate::elementary::atan2(p.x, p.y);
     let dot_v = p.dot(&pv);
     let cross_v = p.y * pv.x - p.x * pv.y; // u x' − x u'
     let cross_a = p.y * pa.x - p.x * pa.y;
@@ -540,6 +541,9 @@ fn intended_reach_max(g: &LegGeometry) -> f64 {
     libm::sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * libm::cos(MIN_INTENDED_KNEE_RAD))
 }
 
+/// Always inlined: into [`start_cycle`]'s node loop, where the loop-invariant parameter
+/// arithmetic (lengths, inertias, reach) is hoisted and the unused outputs are never stored.
+#[inline(always)]
 fn intended_with(
     p: &SubjectParams,
     ff_leg: &LegParams,
@@ -551,7 +555,7 @@ fn intended_with(
     let g = &p.leg.geometry;
     let (d, sv, lv) = deviations_at(s, reference, t);
     let ts = t - d.phase_lag_s;
-    let r = reference.sample_mean(ts);
+    let r = reference.sample_mean_inlined(ts);
     // displayed ankle path at the lagged time; derivatives w.r.t. device time:
     // ṫ_s = 1 − laġ, ẗ_s = −lag̈
     let w = 1.0 - lv[0];
@@ -609,9 +613,10 @@ fn intended_with(
 /// trigonometry of the result, from the triangle instead of `sincos`: with `r = |x|`, the
 /// hip→ankle angle β (`sin β = x/r`, `cos β = −y/r`) and ψ = q1 − β (`sin ψ = l2 sin q2 / r`,
 /// `cos ψ = (l1 + l2 cos q2) / r`, law of cosines), sin/cos of q1 = β + ψ and of φ = q1 − q2 by
-/// angle addition, and q1 = atan2(sin q1, cos q1). Equal to [`LegTrig::new`]`(q)` to rounding
+/// angle addition, and q1 = atan2(sin q1, cos q1), q2 = atan2(sin q2, cos q2) ([`crate::elementary::atan2`]). Equal to [`LegTrig::new`]`(q)` to rounding
 /// (checked in the tests).
-#[inline]
+/// Always inlined (once per plan node, in [`start_cycle`]).
+#[inline(always)]
 fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
     let r2 = x.x * x.x + x.y * x.y;
@@ -619,9 +624,10 @@ fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
     if !(-1.0..=1.0).contains(&c2) || r2 <= 0.0 {
         return None;
     }
-    let q2 = libm::acos(c2);
     // sin q2 ≥ 0 on the knee-flexed branch; (1 − c)(1 + c) avoids the cancellation of 1 − c²
     let s2 = libm::sqrt((1.0 - c2) * (1.0 + c2));
+    // q2 = acos c2 as atan2(sin, cos) (the table atan2, a third of libm's acos)
+    let q2 = crate::elementary::atan2(s2, c2);
     let inv_r = 1.0 / libm::sqrt(r2);
     let (sb, cb) = (x.x * inv_r, -x.y * inv_r);
     let (ss, cs) = (l2 * s2 * inv_r, (l1 + l2 * c2) * inv_r);
@@ -631,7 +637,7 @@ fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
     let cp = c1 * c2 + s1 * s2;
     // q1 = β + ψ from its own sine and cosine: one atan2 instead of one for β and one for ψ
     // (the hip angle stays well inside (−π, π))
-    Some((Vec2::new(libm::atan2(s1, c1), q2), LegTrig { s1, c1, sp, cp, s2, c2 }))
+    Some((Vec2::new(crate::elementary::atan2(s1, c1), q2), LegTrig { s1, c1, sp, cp, s2, c2 }))
 }
 
 /// Ankle position, Jacobian and `J̇ q̇` from one trigonometry (same formulas as
