@@ -30,14 +30,23 @@ pub fn all_finite22(m: &Mat2) -> bool {
 /// Returns `(lambda_max, lambda_min, angle_rad)` where `angle_rad` ∈ (−π/2, π/2] is the angle
 /// of the eigenvector of `lambda_max` to the x axis. Only the symmetric part of `m` is used.
 pub fn sym_eig2(m: &Mat2) -> (f64, f64, f64) {
+    let (hi, lo) = sym_eig2_values(m);
+    let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
+    (hi, lo, 0.5 * libm::atan2(2.0 * b, m[(0, 0)] - m[(1, 1)]))
+}
+
+/// Eigenvalues `(λ_max, λ_min)` of the symmetric part of `m`: [`sym_eig2`] without the axis
+/// angle (the same operations, so the same bits; saves its `atan2` where only the eigenvalues
+/// matter, e.g. the stability guard's conditions and the hybrid AAN's rate limit).
+#[inline]
+pub fn sym_eig2_values(m: &Mat2) -> (f64, f64) {
     let a = m[(0, 0)];
     let d = m[(1, 1)];
     let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
     let mean = 0.5 * (a + d);
     let half_diff = 0.5 * (a - d);
     let r = libm::hypot(half_diff, b);
-    let angle = 0.5 * libm::atan2(2.0 * b, a - d);
-    (mean + r, mean - r, angle)
+    (mean + r, mean - r)
 }
 
 #[cfg(test)]

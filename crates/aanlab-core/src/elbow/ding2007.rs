@@ -482,6 +482,21 @@ pub fn advance(params: &Ding2007Params, state: &mut Ding2007State, dt_s: f64) {
     advance_with(params, state, &AdvanceConsts::new(params, dt_s));
 }
 
+/// (x, 1/(τ1 + τ2 x)) with x = CN/(Km + CN), the two CN-dependent factors of dF/dt (D03 Eq. 2),
+/// from one division: with κ = Km + CN and D = τ1 κ + τ2 CN, x = CN·D/(κD) and
+/// 1/(τ1 + τ2 x) = κ/D = κ²/(κD). `inv_tau1` = 1/τ1 is the value at CN ≤ 0.
+#[inline(always)]
+fn occupancy_and_rate(cn: f64, km: f64, tau1: f64, tau2: f64, inv_tau1: f64) -> (f64, f64) {
+    if cn > 0.0 {
+        let kappa = km + cn;
+        let d = tau1 * kappa + tau2 * cn;
+        let q = 1.0 / (kappa * d);
+        (cn * d * q, kappa * kappa * q)
+    } else {
+        (0.0, inv_tau1)
+    }
+}
+
 /// [`advance`] by the step length of `k` (its decay factors precomputed).
 ///
 /// While the Ding 2003 fatigue rates are off (`fatigue_rate_scale = 0`) and A, τ1, Km sit at their
@@ -514,19 +529,9 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         let fit = p.fitness_enabled;
         let (inv_t_fat, inv_t_rec) = (k.inv_t_fat, k.inv_t_rec);
         // x = CN/(Km + CN) and 1/(τ1 + τ2 x) depend on CN only: once per distinct CN (the two
-        // midpoint stages share theirs). With κ = Km + CN and D = τ1 κ + τ2 CN both come from one
-        // division: x = CN·D/(κD), 1/(τ1 + τ2 x) = κ/D = κ²/(κD).
+        // midpoint stages share theirs)
         let inv_tau1 = k.inv_tau1_rest; // τ1 is at rest in this branch
-        let xd = |cn: f64| -> (f64, f64) {
-            if cn > 0.0 {
-                let kappa = km + cn;
-                let d = tau1 * kappa + p.tau2_s * cn;
-                let q = 1.0 / (kappa * d);
-                (cn * d * q, kappa * kappa * q)
-            } else {
-                (0.0, inv_tau1)
-            }
-        };
+        let xd = |cn: f64| occupancy_and_rate(cn, km, tau1, p.tau2_s, inv_tau1);
         let rhs2 = |(x, inv_d): (f64, f64), f: f64, mu: f64| -> (f64, f64) {
             let a_eff = if a > 0.0 { a_d * mu } else { 0.0 };
             let df = a_eff * x - f * inv_d;
@@ -594,16 +599,7 @@ pub fn frozen_train_peak_n(params: &Ding2007Params, state: &Ding2007State, k: &A
     let drive = params.pw_factor(pulse.width_s) * params.current_factor(pulse.current_amp);
     let a_eff = if a > 0.0 { a * drive * mu } else { 0.0 };
     let inv_tau1 = 1.0 / tau1;
-    let xd = |cn: f64| -> (f64, f64) {
-        if cn > 0.0 {
-            let kappa = km + cn;
-            let d = tau1 * kappa + p.tau2_s * cn;
-            let q = 1.0 / (kappa * d);
-            (cn * d * q, kappa * kappa * q)
-        } else {
-            (0.0, inv_tau1)
-        }
-    };
+    let xd = |cn: f64| occupancy_and_rate(cn, km, tau1, p.tau2_s, inv_tau1);
     let df = |(x, inv_d): (f64, f64), f: f64| a_eff * x - f * inv_d;
     let (h, h2, h6) = (k.h, k.h_half, k.h_sixth);
     let (mut cn, mut s, mut f, mut since) = (0.0f64, 0.0f64, 0.0f64, f64::INFINITY);

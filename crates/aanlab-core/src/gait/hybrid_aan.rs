@@ -38,8 +38,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 use crate::error::{in_range, positive, ParamError};
 use crate::gait::aggf::Aggf2;
-use crate::gait::stability::{guard_update, sym_eig2_values, StabilityGuardParams};
-use crate::math::{rotation, sym_eig2, Mat2, Vec2};
+use crate::gait::stability::{guard_update, StabilityGuardParams};
+use crate::math::{rotation, sym_eig2, sym_eig2_values, Mat2, Vec2};
 
 /// Largest supported number of swing windows.
 pub const MAX_SWING_WINDOWS: usize = 32;

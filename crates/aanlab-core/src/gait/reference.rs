@@ -158,6 +158,26 @@ impl FourierSeries {
     }
 }
 
+/// cos/sin of kθ for the first group of four harmonics (k = 1 … 4) from (sin θ, cos θ) by the
+/// angle-addition formulas, and (cos 4θ, sin 4θ) that advances a group to the next
+/// ([`rotate_harmonics`]): four independent recurrence chains instead of one long one.
+#[inline(always)]
+fn harmonic_seeds(s1: f64, c1: f64) -> ([f64; 4], [f64; 4], f64, f64) {
+    let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
+    let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
+    ([c1, c2, c2 * c1 - s2 * s1, c4], [s1, s2, s2 * c1 + c2 * s1, s4], c4, s4)
+}
+
+/// Advance the four harmonics of a group by 4θ (k → k + 4).
+#[inline(always)]
+fn rotate_harmonics(cg: &mut [f64; 4], sg: &mut [f64; 4], c4: f64, s4: f64) {
+    for m in 0..4 {
+        let c_next = cg[m] * c4 - sg[m] * s4;
+        sg[m] = sg[m] * c4 + cg[m] * s4;
+        cg[m] = c_next;
+    }
+}
+
 /// `(sin 2πu, cos 2πu)` by [`crate::elementary::sin_cos`]: 2πu = π + 2π(u − ½), and for the
 /// phases u ∈ [0, 1) the argument |2π(u − ½)| ≤ π lies in the table range (≈ 40 instructions
 /// instead of ≈ 100 for `libm::sincos` with its argument reduction); sin, cos(π + y) = −sin, −cos y.
@@ -396,10 +416,7 @@ impl ReferenceGait {
         let rate = du / self.period_s;
         let pk = &self.packed;
         let (s1, c1) = sin_cos_turn(u);
-        let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
-        let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
-        let mut cg = [c1, c2, c2 * c1 - s2 * s1, c4];
-        let mut sg = [s1, s2, s2 * c1 + c2 * s1, s4];
+        let (mut cg, mut sg, c4, s4) = harmonic_seeds(s1, c1);
         let mut f = [pk.a0[0], pk.a0[1]];
         let mut d1 = [0.0; 2];
         let mut d2 = [0.0; 2];
@@ -417,11 +434,7 @@ impl ReferenceGait {
                     d2[l] -= w2 * v;
                 }
             }
-            for m in 0..4 {
-                let c_next = cg[m] * c4 - sg[m] * s4;
-                sg[m] = sg[m] * c4 + cg[m] * s4;
-                cg[m] = c_next;
-            }
+            rotate_harmonics(&mut cg, &mut sg, c4, s4);
         }
         ReferenceSample {
             phase: p,
@@ -446,10 +459,7 @@ impl ReferenceGait {
         // cos/sin of kθ for the four harmonics of a group (k = 4g+1 … 4g+4), advanced by 4θ per
         // group: four independent angle-addition chains, n/4 long.
         let (s1, c1) = libm::sincos(TAU * u);
-        let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
-        let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
-        let mut cg = [c1, c2, c2 * c1 - s2 * s1, c4];
-        let mut sg = [s1, s2, s2 * c1 + c2 * s1, s4];
+        let (mut cg, mut sg, c4, s4) = harmonic_seeds(s1, c1);
         // Mean curves (lanes 0, 1) need f, f', f''; SD curves (lanes 2, 3) only f. Coefficients
         // beyond a series' n are zero and MAX_HARMONICS is a multiple of 4, so whole groups are exact.
         let mut f = pk.a0;
@@ -470,11 +480,7 @@ impl ReferenceGait {
                     d2[l] -= w2a[l] * c + w2b[l] * s;
                 }
             }
-            for m in 0..4 {
-                let c_next = cg[m] * c4 - sg[m] * s4;
-                sg[m] = sg[m] * c4 + cg[m] * s4;
-                cg[m] = c_next;
-            }
+            rotate_harmonics(&mut cg, &mut sg, c4, s4);
         }
         ReferenceSample {
             phase: p,

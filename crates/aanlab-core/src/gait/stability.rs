@@ -43,21 +43,7 @@
 //! constant for the whole run (the theorem needs one α for all t).
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 use crate::error::{positive, ParamError};
-use crate::math::{sym_eig2, Mat2};
-
-/// Eigenvalues `(λ_max, λ_min)` of the symmetric part of `m`: [`sym_eig2`] without the axis
-/// angle (the same operations, so the same bits; saves its `atan2` where only the eigenvalues
-/// matter: the guard's conditions and the hybrid AAN's rate limit, per window and cycle).
-#[inline]
-pub fn sym_eig2_values(m: &Mat2) -> (f64, f64) {
-    let a = m[(0, 0)];
-    let d = m[(1, 1)];
-    let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
-    let mean = 0.5 * (a + d);
-    let half_diff = 0.5 * (a - d);
-    let r = libm::hypot(half_diff, b);
-    (mean + r, mean - r)
-}
+use crate::math::{sym_eig2, sym_eig2_values, Mat2};
 
 /// Parameters of the guard.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -171,16 +157,6 @@ pub fn guard_update(p: &StabilityGuardParams, k0: &Mat2, d0: &Mat2, k1: &Mat2, d
 mod tests {
     use super::*;
     use crate::rng::Rng;
-
-    #[test]
-    fn eigenvalues_only_are_sym_eig2s_bits() {
-        let mut rng = Rng::new(5);
-        for _ in 0..1000 {
-            let m = Mat2::new(rng.uniform_in(-9.0, 9.0), rng.uniform_in(-9.0, 9.0), rng.uniform_in(-9.0, 9.0), rng.uniform_in(-9.0, 9.0));
-            let (a, b, _) = sym_eig2(&m);
-            assert_eq!(sym_eig2_values(&m), (a, b));
-        }
-    }
 
     fn spd(rng: &mut Rng, scale: f64) -> Mat2 {
         let a = Mat2::new(rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0), rng.uniform_in(-1.0, 1.0));
