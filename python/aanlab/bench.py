@@ -25,8 +25,10 @@ Comparisons (one printed line each)::
 - ``elbow``: from :func:`aanlab.elbow.session.bench_elbow` (written by the elbow study; it times
   its own closed loop and MuJoCo's MyoSuite elbow for the same simulated time and returns
   ``aanlab_ns_per_sim_ms``, ``mujoco_ns_per_sim_ms``); a "skipped" note when it is missing or fails.
-  The session is subject 6's hybrid session with 5 flexions, of which the 125-s calibration sweep
-  (exosuit off) is about two thirds.
+  The session is subject 6's hybrid session of the thesis protocol (calibration, 30 flexions,
+  post-test); its 125-s calibration sweep (exosuit off, the cheapest part of the loop) is about a
+  quarter of the simulated time. (A 5-flexion session, two thirds calibration, measured about
+  1.6 times better: the session length matters, so it is the study's.)
 - ``elbow-reps``: the same, flexion repetitions only (every model and the whole controller run;
   what the 30-repetition study mostly consists of), against the same MuJoCo timing.
 - ``elbow-study``: wall-clock of the simulations of the default ``elbow study`` (18 sessions of

@@ -215,15 +215,16 @@ def myoelbow_xml_path() -> Path:
     return p
 
 
-def bench_elbow(n_reps: int = 5, repeats: int = 3) -> dict[str, float]:
+def bench_elbow(n_reps: int = 30, repeats: int = 3) -> dict[str, float]:
     """Time our elbow loop against MuJoCo stepping MyoSuite's ``myoelbow_1dof6muscles`` model for the
     same simulated time, on one core; returns ns per simulated ms for each and the ratios.
 
     Ours, two measurements of subject 6 in the hybrid condition, without recording, the whole closed
     loop at 1 kHz (arm, Ding 2007 biceps, exosuit, EMG, subject, controller, stimulator):
 
-    - a session: calibration sweep (125 s, exosuit off, about two thirds of the simulated time),
-      ``n_reps`` flexions and the post-test (keys ``aanlab_ns_per_sim_ms``, ``ratio``, ``sim_s``);
+    - a session of the thesis protocol: calibration sweep (125 s, exosuit off; about a quarter of
+      the simulated time with the default 30 flexions), ``n_reps`` flexions and the post-test
+      (keys ``aanlab_ns_per_sim_ms``, ``ratio``, ``sim_s``);
     - the flexion repetitions alone (no calibration, no post-test; keys ``reps_*``): the part of
       the loop where every model and the whole controller run, and what the 30-repetition study
       mostly consists of.
