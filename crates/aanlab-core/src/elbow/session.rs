@@ -267,6 +267,7 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   index (E-Eq 3.2), averaged over the studies of seeds 0–3 (four drawn cohorts), is ≈ the
 ///   thesis' 22.37 % (E-Sec 4.2): 22.4 % (per seed 15.1, 27.0, 23.7, 23.8 %), one value for all
 ///   subjects. (Calibrated on seed 0 alone it was 45 s, which gave 30–44 % on seeds 1–3.)
+///   `examples/elbow_seed_spread.py` prints the per-seed table.
 ///   It lies between RV98's FES value of 30 s (as used by cocofest) and the slower fatigue of
 ///   voluntary contractions (Frey-Law 2012: F = 0.00589 s⁻¹, i.e. 1/F = 170 s, at the ankle;
 ///   FES fatigues faster than voluntary activation, E-Sec 1.1.3). The subject's fatigue-rate
