@@ -1,7 +1,7 @@
 """The elbow study on several drawn cohorts (study seeds), side by side with the thesis.
 
 One seed is one virtual cohort of six subjects; its FES-only fatigue index alone lands anywhere
-between about 12 % and 29 %. The study muscle's fatigue exponent
+between about 9 % and 31 % (seeds 0-7). The study muscle's fatigue exponent
 (`STUDY_FITNESS_ACTIVATION_EXPONENT`, with RV98's T_fat) and the subject's intention ratios were
 chosen on the mean of seeds 0-3, which this script prints:
 

@@ -30,7 +30,7 @@ mod ctl_fields {
         angle_low_rad, angle_high_rad, flexion_duration_s, flexion_wait_s, hold_s, extension_duration_s,
         extension_timeout_s, theta_rest_rad, break_gravity_fraction, reach_tol_rad, pw_ramp_us_per_s, exo_comp_ramp_nm_per_s,
         exo_comp_max_nm, compensation_timeout_s, qs_velocity_max_rad_s, qs_accel_max_rad_s2,
-        qs_min_duration_s, accel_filter_tau_s, fatigue_window_s, fatigue_timeout_s, theta_min_rad,
+        accel_filter_tau_s, fatigue_window_s, fatigue_timeout_s, theta_min_rad,
         theta_max_rad, velocity_fault_rad_s, velocity_fault_duration_s, load_cell_max_n, stuck_tol_n, stuck_duration_s,
         stuck_motion_rad_s, slack_force_n, load_cell_filter_tau_s, tension_limit_n, pulley_radius_m, slack_excess_m, slack_duration_s, slack_min_ref_nm, ack_timeout_s,
         release_velocity_rad_s, release_duration_s,

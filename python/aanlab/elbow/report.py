@@ -352,7 +352,7 @@ DIFFERENCES = """\
   spasticity, no voluntary interference, no day-to-day change), whereas real FES is notoriously
   variable (E-Sec 5.1.1 and E-Fig 5.1: "sometimes overshooting and sometimes being incapable").
   The ordering Exo < FES in RMSE holds; Hybrid < FES holds only on some cohorts (mean of the
-  studies of seeds 0–3: hybrid 10.3°, FES 11.3°; thesis 10.1° and 15.1°).
+  studies of seeds 0–3: hybrid 10.3°, FES 11.1°; thesis 10.1° and 15.1°).
 - **Hybrid start-up lag.** When a flexion starts, the exosuit's share drops to 1 − GainFES = 20 %
   at once while the stimulated force builds up over 0.1-0.3 s (Ding's τc, τ1), so the arm first
   sags (trajectories.png); this is most of the hybrid's RMSE.
@@ -369,11 +369,28 @@ DIFFERENCES = """\
   than linearly with intensity, as muscle's intensity–endurance curves do (Rohmert 1960; Frey-Law &
   Avin 2010, Ergonomics 53:109). With the linear term no single T_fat matches both thesis indexes
   (T_fat = 70 s: FES-only 22.4 % but Hybrid 12.4 %, thesis 22.37 / 6.89 %). With the square and
-  T_fat = 30 s the mean over the studies of seeds 0–3 is 23.1 % FES-only and 7.1 % Hybrid, so the
+  T_fat = 30 s the mean over the studies of seeds 0–3 is 22.6 % FES-only and 6.1 % Hybrid, so the
   Hybrid/FES ratio follows from the chosen exponent; it is not an independent prediction. A single
-  seed's cohort lands anywhere between about 12 % and 29 % FES-only (`examples/elbow_seed_spread.py`
-  prints the per-seed table). The Hybrid's lower fatigue and later onset come from the controller
-  (80 % initial share, GainFES falling after each Compensation) acting on that muscle.
+  seed's cohort lands anywhere between about 9 % and 31 % FES-only (seeds 0–7;
+  `examples/elbow_seed_spread.py` prints the per-seed table). The Hybrid's lower fatigue and later
+  onset come from the controller (80 % initial share, GainFES falling after each Compensation)
+  acting on that muscle.
+- **Fatigue estimate k (E-Eq 2.10–2.11)** needs a quasi-static arm, for which the thesis gives no
+  test. The controller averages τ_m^FES over 0.5-s windows from the end of the trajectory on and
+  accepts a window when its *mean* velocity and acceleration are small (the bias of the average
+  is then bounded, however the arm wobbles inside the window). A stalled simulated arm wobbles on
+  its tone, so the earlier test on instantaneous values measured k in only 30 % of the FES-only
+  Compensations (seeds 0–3) and left GainFES at 0.8 in the default study; the window test
+  measures 65 %. The rest end without k after the 2-s limit: the arm swings ±5° around its stall
+  angle (a lightly damped pendulum under constant FES torque), where the thesis' real arm, with
+  the stimulated muscle's own damping, presumably settled.
+- **Fatigue onset** (first Compensation) comes later than in the thesis for FES alone (mean of
+  seeds 0–7: rep 14 against 5.5) and about as late for the Hybrid (18 against 14.5). In the
+  simulation the calibrated open-loop PW delivers its torque reference within a few per cent
+  until fatigue has removed the margin a 90° flexion has (FES torque at the trajectory's end
+  carries the arm past 90°, where gravity stops growing); the real subjects' FES was far less
+  repeatable (E-Fig 5.1), so their first shortfall came sooner. The simulated onset is a
+  consequence of the muscle model's gradual fatigue, not fitted.
 - **τ_pre comes from the calibration** (E-Sec 3.2.2), whose 500-µs level is its last: the sweep
   (≈ 25 s of stimulation in 2 min) already costs part of the rested isometric capacity (compare
   the two model-truth rows above: rested → trial end against trial start → end), and E-Eq 3.2,

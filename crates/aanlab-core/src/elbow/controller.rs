@@ -11,7 +11,7 @@
 //! 1. **Supervisor inputs check** — non-finite or out-of-range readings, stuck load cell, lost
 //!    stimulator acknowledgement, persistent cable slack → latched [`FaultCode`] (faults are
 //!    data: PW 0, cable released, event recorded).
-//! 2. **Estimation** — filtered θ̈, quasi-static detector, interaction torque
+//! 2. **Estimation** — filtered θ̇ and θ̈, interaction torque
 //!    τ_m^exo = P(θ)·f (E-Eq 2.4), FES torque τ_m^FES = m·g·l_c·sin θ − τ_m^exo (E-Eq 2.10).
 //! 3. **State machine** Break / Flexion / Compensation / Extension (E-Sec 2.2.4, E-Fig 2.9)
 //!    with Intention Detection (E-Eq 2.1, [`crate::elbow::intention`]), minimum-jerk reference
@@ -35,7 +35,8 @@
 //!   τ_ref^tot from E-Eq 2.2 on θ_d, split by GainFES (E-Eq 2.3), PW by E-Eq 2.8. Extension as
 //!   soon as θ_act ≥ θ_ref ("whenever θ_act overcomes θ_ref"), or at the end of the trajectory
 //!   if θ_act ≥ θ_ref − tol; Compensation if θ_ref − tol is not reached 1 s after the trajectory.
-//! - **Compensation**: (1) wait for the quasi-static detector and average τ_m^FES (E-Eq 2.10)
+//! - **Compensation**: (1) wait for a quasi-static window (from the end of the trajectory on) and
+//!   average τ_m^FES (E-Eq 2.10)
 //!   and τ_ref^FES → k (E-Eq 2.11) → GainFES of the next repetition (E-Eq 2.12, Hybrid only);
 //!   (2) ramp PW up from its value at entry; at 500 µs the exosuit's reference is raised instead;
 //!   (3) on reaching θ_ref − tol: DeltaPW = PW_final − PW_initial → PW_offset += E-Eq 2.14.
@@ -436,16 +437,15 @@ pub struct ElbowControllerParams {
     /// Maximum Compensation duration (s).
     pub compensation_timeout_s: f64,
     // --- quasi-static detector and fatigue (E-Eq 2.10–2.11) ---
-    /// Quasi-static: |θ̇| below this (rad/s).
+    /// Quasi-static window: |mean θ̇| = |Δθ|/W below this (rad/s).
     pub qs_velocity_max_rad_s: f64,
-    /// Quasi-static: |θ̈| (filtered) below this (rad/s²).
+    /// Quasi-static window: |mean θ̈| = |Δθ̇_f|/W (filtered θ̇ at its ends) below this (rad/s²).
     pub qs_accel_max_rad_s2: f64,
-    /// Quasi-static: both bounds held at least this long (s).
-    pub qs_min_duration_s: f64,
-    /// Time constant of the two first-order low-pass filters of the quasi-static detector (s):
-    /// one on θ̇, one on the derivative of the filtered θ̇ (rejects the 40 Hz FES twitch ripple).
+    /// Time constant of the two first-order low-pass filters on θ̇ and on the derivative of the
+    /// filtered θ̇ (s; rejects the 40 Hz FES twitch ripple): θ̇_f at the window's ends and the
+    /// recorded θ̈ estimate.
     pub accel_filter_tau_s: f64,
-    /// Quasi-static samples averaged for k (s of samples).
+    /// W: length of one fatigue window, the samples averaged for k (s; at least two ticks).
     pub fatigue_window_s: f64,
     /// Give up measuring k this long into Compensation (s).
     pub fatigue_timeout_s: f64,
@@ -515,10 +515,17 @@ impl Default for ElbowControllerParams {
     ///   `hold_s` > 0 an on-time arrival is held that long, an overshoot still extends at once);
     /// - Compensation PW ramp 50 µs/s (≈ 5–8 s from a mid-range PW to 500 µs), exosuit ramp
     ///   0.5 N·m/s up to 3 N·m, timeout 10 s;
-    /// - quasi-static: filtered |θ̇| < 0.05 rad/s (≈ 3°/s) and filtered |θ̈| < 0.5 rad/s²
-    ///   (I·θ̈ < 0.05 N·m, negligible against m·g·l_c) held for 0.2 s; 0.2 s of samples
-    ///   averaged; give up 2 s into Compensation. Filters: two first-order stages of 50 ms (the 40 Hz
-    ///   twitch ripple of the FES torque is attenuated ≈ 160×);
+    /// - quasi-static fatigue window (E-Eq 2.10 holds only with θ̇ = θ̈ = 0): consecutive windows
+    ///   of W = 0.5 s (20 pulse periods at 40 Hz) from the end of the trajectory on; one is
+    ///   accepted when over it |mean θ̇| < 0.05 rad/s (≈ 3°/s, Δθ < 1.4°) and |mean θ̈| < 0.5 rad/s²;
+    ///   give up 2 s into Compensation. Why window means and not instantaneous bounds: the mean of
+    ///   I·θ̈ + b·θ̇ over a window is I·Δθ̇/W + b·Δθ/W, so the bounds cap the bias of the averaged
+    ///   τ_m^FES at I·0.5 + b·0.05 ≈ 0.04 N·m (I ≈ 0.06 kg·m², b ≈ 0.2 N·m·s/rad) however the arm
+    ///   wobbles inside the window. A stalled relaxed arm wobbles on its tone at |θ̇| ≈ 0.05 rad/s:
+    ///   the earlier instantaneous test (filtered |θ̇|, |θ̈| below the same bounds for 0.2 s) missed
+    ///   most stalls (in the study of seed 0–3, 108 of 154 FES Compensations measured no k).
+    ///   Filters: two first-order stages of 50 ms (the 40 Hz twitch ripple of the FES torque is
+    ///   attenuated ≈ 160×);
     /// - safety: θ ∈ [−15°, 160°] (plausibility of the IMU angle; the anatomical range ends near
     ///   145°), |θ̇| ≤ 6 rad/s for 30 ms while driving the flexion, θ̇ ≤ 6 rad/s otherwise (spasm; a min-jerk flexion peaks at 1.875·Δθ/3 s ≈ 1 rad/s), load cell ≤ 196 N (ZNLBM-1, 20 kg), stuck = raw reading
     ///   within 1e-6 N for 0.5 s while |θ̇| > 0.1 rad/s and tensioned (a live cell has noise),
@@ -568,9 +575,8 @@ impl Default for ElbowControllerParams {
             compensation_timeout_s: 10.0,
             qs_velocity_max_rad_s: 0.05,
             qs_accel_max_rad_s2: 0.5,
-            qs_min_duration_s: 0.2,
             accel_filter_tau_s: 0.05,
-            fatigue_window_s: 0.2,
+            fatigue_window_s: 0.5,
             fatigue_timeout_s: 2.0,
             theta_min_rad: deg(-15.0),
             theta_max_rad: deg(160.0),
@@ -634,9 +640,8 @@ impl ElbowControllerParams {
         positive("elbow_controller.compensation_timeout_s", p.compensation_timeout_s, "> 0 s")?;
         positive("elbow_controller.qs_velocity_max_rad_s", p.qs_velocity_max_rad_s, "> 0 rad/s")?;
         positive("elbow_controller.qs_accel_max_rad_s2", p.qs_accel_max_rad_s2, "> 0 rad/s²")?;
-        non_negative("elbow_controller.qs_min_duration_s", p.qs_min_duration_s, ">= 0 s")?;
         non_negative("elbow_controller.accel_filter_tau_s", p.accel_filter_tau_s, ">= 0 s")?;
-        positive("elbow_controller.fatigue_window_s", p.fatigue_window_s, "> 0 s")?;
+        in_range("elbow_controller.fatigue_window_s", p.fatigue_window_s, 2.0 * p.dt_s, 10.0, ">= 2 ticks (2 dt) … 10 s")?;
         positive("elbow_controller.fatigue_timeout_s", p.fatigue_timeout_s, "> 0 s")?;
         in_range("elbow_controller.theta_min_rad", p.theta_min_rad, -1.0, 0.0, "-1 … 0 rad")?;
         in_range("elbow_controller.theta_max_rad", p.theta_max_rad, p.angle_high_rad.max(p.angle_low_rad), 3.2, "angle_high … 3.2 rad")?;
@@ -834,9 +839,10 @@ pub struct ElbowControllerState {
     pub tau_m_fes_nm: f64,
     /// Last fatigue index k (E-Eq 2.11; NaN before the first estimate).
     pub k_fatigue: f64,
-    /// Filtered elbow acceleration estimate (rad/s²).
+    /// Filtered elbow acceleration estimate (rad/s², recorded; the quasi-static test uses the
+    /// window means, see [`ElbowControllerParams::default`]).
     pub theta_ddot_est_rad_s2: f64,
-    /// Quasi-static detector output.
+    /// The current fatigue window was accepted as quasi-static (its samples give k).
     pub quasi_static: bool,
     /// Latched fault (None = healthy).
     pub fault: Option<FaultCode>,
@@ -863,6 +869,9 @@ pub struct ElbowControllerState {
     fat_acc_m: f64,
     fat_acc_ref: f64,
     fat_n: u32,
+    /// θ_act and filtered θ̇ at the first sample of the current fatigue window.
+    fat_theta0_rad: f64,
+    fat_v0_rad_s: f64,
     ext_theta_entry_rad: f64,
     ext_gain_entry: f64,
     ext_pw_entry_us: f64,
@@ -870,7 +879,6 @@ pub struct ElbowControllerState {
     ext_exo_extra_nm: f64,
     adm_integral: f64,
     adm_w: f64,
-    qs_t_s: f64,
     fast_t_s: f64,
     lc_raw: f64,
     cable_ff_rad_s: f64,
@@ -934,7 +942,6 @@ struct StepConsts {
     ack_lim_s: f64,
     stuck_lim_s: f64,
     slack_lim_s: f64,
-    qs_lim_s: f64,
     flex_end_s: f64,
     hold_lim_s: f64,
     flex_wait_end_s: f64,
@@ -945,11 +952,18 @@ struct StepConsts {
     release_lim_s: f64,
     /// θ_rest + tol (rad): Extension has arrived at rest below it.
     rest_reach_rad: f64,
-    /// Quasi-static samples averaged for k (≥ 1).
+    /// Samples of one fatigue window (≥ 2) and 1 / ((n − 1)·dt), the window's time span.
     fat_window_n: u32,
+    inv_fat_span_s: f64,
     /// PW ramp (µs) and exosuit ramp (N·m) of one Compensation tick.
     pw_ramp_step_us: f64,
     exo_ramp_step_nm: f64,
+}
+
+/// Samples of one fatigue window: `fatigue_window_s` in ticks, at least 2 (the window's mean
+/// velocity and acceleration need a time span).
+fn fat_window_n(p: &ElbowControllerParams) -> u32 {
+    (libm::ceil(p.fatigue_window_s / p.dt_s - 1e-9) as u32).max(2)
 }
 
 impl StepConsts {
@@ -977,7 +991,6 @@ impl StepConsts {
             ack_lim_s: p.ack_timeout_s - half,
             stuck_lim_s: p.stuck_duration_s - half,
             slack_lim_s: p.slack_duration_s - half,
-            qs_lim_s: p.qs_min_duration_s - half,
             flex_end_s: p.flexion_duration_s - half,
             hold_lim_s: p.hold_s - half,
             flex_wait_end_s: p.flexion_duration_s + p.flexion_wait_s - half,
@@ -987,7 +1000,8 @@ impl StepConsts {
             ext_timeout_s: p.extension_duration_s + p.extension_timeout_s - half,
             release_lim_s: p.release_duration_s - half,
             rest_reach_rad: p.theta_rest_rad + p.reach_tol_rad,
-            fat_window_n: (libm::ceil(p.fatigue_window_s / dt - 1e-9) as u32).max(1),
+            fat_window_n: fat_window_n(p),
+            inv_fat_span_s: 1.0 / ((fat_window_n(p) - 1) as f64 * dt),
             pw_ramp_step_us: p.pw_ramp_us_per_s * dt,
             exo_ramp_step_nm: p.exo_comp_ramp_nm_per_s * dt,
         }
@@ -1073,6 +1087,8 @@ impl ElbowController {
             fat_acc_m: 0.0,
             fat_acc_ref: 0.0,
             fat_n: 0,
+            fat_theta0_rad: 0.0,
+            fat_v0_rad_s: 0.0,
             ext_theta_entry_rad: 0.0,
             ext_gain_entry: 0.0,
             ext_pw_entry_us: 0.0,
@@ -1080,7 +1096,6 @@ impl ElbowController {
             ext_exo_extra_nm: 0.0,
             adm_integral: 0.0,
             adm_w: 0.0,
-            qs_t_s: 0.0,
             fast_t_s: 0.0,
             lc_raw: 0.0,
             cable_ff_rad_s: 0.0,
@@ -1165,6 +1180,7 @@ impl ElbowController {
                 s.fat_acc_m = 0.0;
                 s.fat_acc_ref = 0.0;
                 s.fat_n = 0;
+                s.quasi_static = false;
                 s.comp_exo_extra_nm = 0.0;
             }
             Phase::Compensation => {
@@ -1272,11 +1288,10 @@ impl ElbowController {
         }
     }
 
-    /// Stage 2: estimates (θ̈ filter, quasi-static detector, E-Eq 2.4, E-Eq 2.10) from this step's
+    /// Stage 2: estimates (θ̇ and θ̈ filters, E-Eq 2.4, E-Eq 2.10) from this step's
     /// sin θ_act and P(θ_act).
     fn estimate(&mut self, o: &ElbowObs, m: ThetaMemo) {
         let k = &self.k;
-        let p = &self.params;
         let s = &mut self.state;
         let alpha = k.acc_alpha;
         if !s.has_prev {
@@ -1289,24 +1304,45 @@ impl ElbowController {
         s.prev_theta_dot = o.theta_dot_rad_s;
         s.has_prev = true;
         s.theta_ddot_est_rad_s2 += alpha * (a_raw - s.theta_ddot_est_rad_s2);
-        s.qs_t_s = if s.v_filt.abs() < p.qs_velocity_max_rad_s && s.theta_ddot_est_rad_s2.abs() < p.qs_accel_max_rad_s2 {
-            s.qs_t_s + p.dt_s
-        } else {
-            0.0
-        };
-        s.quasi_static = s.qs_t_s >= k.qs_lim_s;
         s.lc_raw = o.load_cell_n;
         s.tau_m_exo_nm = m.arm * o.load_cell_n; // E-Eq 2.4
         s.cable_ff_rad_s = m.arm * o.theta_dot_rad_s * k.inv_pulley;
         s.tau_m_fes_nm = gravity_torque(k.mgl, m.sin) - s.tau_m_exo_nm; // E-Eq 2.10
     }
 
-    fn accumulate_fatigue(&mut self) {
+    /// One sample of the fatigue window (E-Eq 2.10–2.11): consecutive windows of
+    /// `fatigue_window_s`, each accepted as quasi-static when its mean velocity Δθ/W and mean
+    /// acceleration Δθ̇_f/W are within the bounds (see [`ElbowControllerParams::default`] for why
+    /// means); a rejected window starts over. An accepted window is kept until the repetition's
+    /// fatigue is computed. Samples need τ_ref^FES > 0 (E-Eq 2.11 divides by it).
+    fn accumulate_fatigue(&mut self, theta: f64) {
+        let k = &self.k;
+        let p = &self.params;
         let s = &mut self.state;
-        if s.quasi_static && s.tau_ref_fes_nm > 0.0 {
-            s.fat_acc_m += s.tau_m_fes_nm;
-            s.fat_acc_ref += s.tau_ref_fes_nm;
-            s.fat_n += 1;
+        if s.quasi_static {
+            return;
+        }
+        if !(s.tau_ref_fes_nm > 0.0) {
+            s.fat_n = 0;
+            return;
+        }
+        if s.fat_n == 0 {
+            s.fat_acc_m = 0.0;
+            s.fat_acc_ref = 0.0;
+            s.fat_theta0_rad = theta;
+            s.fat_v0_rad_s = s.v_filt;
+        }
+        s.fat_acc_m += s.tau_m_fes_nm;
+        s.fat_acc_ref += s.tau_ref_fes_nm;
+        s.fat_n += 1;
+        if s.fat_n >= k.fat_window_n {
+            let mean_v = (theta - s.fat_theta0_rad) * k.inv_fat_span_s;
+            let mean_a = (s.v_filt - s.fat_v0_rad_s) * k.inv_fat_span_s;
+            if mean_v.abs() < p.qs_velocity_max_rad_s && mean_a.abs() < p.qs_accel_max_rad_s2 {
+                s.quasi_static = true;
+            } else {
+                s.fat_n = 0;
+            }
         }
     }
 
@@ -1315,7 +1351,8 @@ impl ElbowController {
         let p = &self.params;
         let s = &mut self.state;
         s.comp_measuring = false;
-        if s.fat_n == 0 {
+        if !s.quasi_static {
+            // no accepted window (a partial or rejected one is not quasi-static)
             ev.push(s.t_s, EventKind::FatigueNotMeasured);
             return;
         }
@@ -1424,7 +1461,7 @@ impl ElbowController {
             // into the Extension phase" (E-Fig 2.9): also during the trajectory.
             self.begin_extension(theta, pw, ev);
         } else if t >= k.flex_end_s {
-            self.accumulate_fatigue();
+            self.accumulate_fatigue(theta);
             let reached = theta >= theta_ref - self.params.reach_tol_rad;
             if reached && self.state.reached_t_s.is_nan() {
                 self.state.reached_t_s = t;
@@ -1447,11 +1484,10 @@ impl ElbowController {
         self.set_refs_static(self.state.theta_ref_rad, self.state.sin_ref, g);
         let t = self.state.t_phase_s;
         if self.state.comp_measuring {
-            self.accumulate_fatigue();
-            if self.state.fat_n >= k.fat_window_n {
+            self.accumulate_fatigue(theta);
+            if self.state.quasi_static {
                 self.finish_fatigue(ev);
             } else if t >= k.fatigue_timeout_lim_s {
-                self.state.fat_n = 0;
                 self.finish_fatigue(ev);
             }
         } else {
@@ -1812,6 +1848,71 @@ mod tests {
         let g = evs.iter().find_map(|e| if let EventKind::GainUpdate { gain_fes_new, .. } = e.kind { Some(gain_fes_new) } else { None }).unwrap();
         assert!((g - (1.0 - k) * 0.8).abs() < 1e-12);
         assert!(c.state().pw_offset_us > 0.0);
+    }
+
+    /// FES condition with a scripted arm: at rest until the intention trigger (EMG contraction at
+    /// 3 s), then `arm(t since trigger)` → (θ, θ̇). No cable tension, so τ_m^FES = m·g·l_c·sin θ.
+    /// Returns the events.
+    fn drive_scripted(c: &mut ElbowController, t_end: f64, arm: impl Fn(f64) -> (f64, f64)) -> Vec<ElbowEvent> {
+        let p = *c.params();
+        let mut evs = Vec::new();
+        let mut t_trigger = f64::NAN;
+        for i in 0..(t_end / p.dt_s) as usize {
+            let t = i as f64 * p.dt_s;
+            let (theta, theta_dot) = if t_trigger.is_nan() { (p.theta_rest_rad, 0.0) } else { arm(t - t_trigger) };
+            let tc = t - 3.0;
+            let emg = 10.0 + if (0.0..1.0).contains(&tc) { 4.0 * libm::sin(core::f64::consts::PI * tc) } else { 0.0 };
+            let s = *c.state();
+            let valid = s.command.pw_us == 0.0 && s.phase == Phase::Break;
+            let o = ElbowObs { theta_rad: theta, theta_dot_rad_s: theta_dot, emg, emg_valid: valid, stim_ack: true, ..Default::default() };
+            let out = c.step(&o);
+            evs.extend_from_slice(out.events.as_slice());
+            if t_trigger.is_nan() && c.state().phase == Phase::Flexion {
+                t_trigger = t + p.dt_s;
+            }
+        }
+        evs
+    }
+
+    /// Scripted arm of the fatigue-window tests: a 2-s rise from θ_rest to 40° (short of the 60°
+    /// target), then `hold(t − 2 s)`.
+    fn stall_at_40(hold: impl Fn(f64) -> (f64, f64)) -> impl Fn(f64) -> (f64, f64) {
+        move |t: f64| {
+            let (th0, th1) = (10f64.to_radians(), 40f64.to_radians());
+            if t < 2.0 {
+                let (th, thd, _) = min_jerk(th0, th1, 2.0, t);
+                (th, thd)
+            } else {
+                let (d, dd) = hold(t - 2.0);
+                (th1 + d, dd)
+            }
+        }
+    }
+
+    /// A stalled arm that wobbles (2 Hz, ±0.01 rad: peak |θ̇| 0.126 rad/s, above the 0.05 rad/s
+    /// bound at every instant but in ≈ 40 % of the cycle) is quasi-static *on average*: k must be
+    /// that of the mean of sin θ over whole cycles, sin θ_s·J0(A) (Bessel; J0(0.01) = 1 − 2.5e-5),
+    /// against sin θ_ref. A drifting arm (0.1 rad/s) never is: no k.
+    #[test]
+    fn fatigue_window_accepts_a_wobbling_stall_and_rejects_a_drift() {
+        let (amp, w) = (0.01, 2.0 * core::f64::consts::PI * 2.0);
+        let mut c = ctl(Condition::Fes);
+        c.set_target_override(Some(60f64.to_radians()));
+        let evs = drive_scripted(&mut c, 20.0, stall_at_40(move |t| (amp * libm::sin(w * t), amp * w * libm::cos(w * t))));
+        let k = evs.iter().find_map(|e| if let EventKind::Fatigue { k, .. } = e.kind { Some(k) } else { None });
+        let j0 = 1.0 - amp * amp / 4.0 + amp.powi(4) / 64.0;
+        let expected = 1.0 - 40f64.to_radians().sin() * j0 / 60f64.to_radians().sin();
+        let k = k.expect("a wobbling stall gives a fatigue estimate");
+        // the window is a whole number of wobble cycles (0.5 s = 1 cycle; ±1 tick of span) and
+        // starts at any phase: the mean of sin over it differs from the cycle mean by O(A·dt/W)
+        assert!((k - expected).abs() < 2e-4, "k {k} expected {expected}");
+        assert!(!evs.iter().any(|e| matches!(e.kind, EventKind::FatigueNotMeasured)));
+
+        let mut c = ctl(Condition::Fes);
+        c.set_target_override(Some(60f64.to_radians()));
+        let evs = drive_scripted(&mut c, 20.0, stall_at_40(|t| (0.1 * t, 0.1)));
+        assert!(evs.iter().any(|e| matches!(e.kind, EventKind::FatigueNotMeasured)), "drift measured: {evs:?}");
+        assert!(!evs.iter().any(|e| matches!(e.kind, EventKind::Fatigue { .. })));
     }
 
     /// Exo condition closed with the plant models (arm + exosuit): the admittance tracks

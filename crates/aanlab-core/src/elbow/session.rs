@@ -273,9 +273,11 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   falls as a power of the relative intensity). With RV98's linear term no single T_fat matches
 ///   the thesis' two fatigue indexes (E-Sec 4.2): T_fat = 70 s gives the FES-only 22.4 % but a
 ///   Hybrid 12.4 % (thesis 22.37 % and 6.89 %). With n = 2 and T_fat = 30 s the mean over the
-///   studies of seeds 0–3 (four drawn cohorts) is 23.1 % FES-only (per seed 11.6, 28.5, 22.9,
-///   29.3 %) and 7.1 % Hybrid (3.1, 9.9, 8.3, 7.2 %). The Hybrid/FES ratio is therefore a
-///   consequence of the chosen exponent, not an independent prediction.
+///   studies of seeds 0–3 (four drawn cohorts) is 22.6 % FES-only (per seed 11.5, 27.0, 23.2,
+///   28.8 %) and 6.1 % Hybrid (1.3, 9.6, 5.5, 7.8 %; the exponent was chosen when the Hybrid read
+///   7.1 %, before the controller's fatigue window measured most Compensations, see
+///   `ElbowControllerParams::default`). The Hybrid/FES ratio is therefore a consequence of the
+///   chosen exponent, not an independent prediction.
 ///   `examples/elbow_seed_spread.py` prints the per-seed table.
 /// - With these, in the default study (seed 0), the calibration (≈ 25 s of stimulation in 2 min,
 ///   τ_pre at its end) costs ≈ 9 % of the rested isometric capacity at 90° and the FES trial ≈ 9 %
