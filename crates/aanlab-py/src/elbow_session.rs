@@ -24,7 +24,7 @@ const KEYS: &[&str] = &[
     "max_faults", "tune_current", "run_calibration", "post_test", "fes_curve_abc", "record_calibration_ticks",
     "faults", "nominal_subject", "muscle", "motor_velocity_max_rad_s", "record_every", "fitness_t_fat_s",
     "fitness_t_rec_s", "fitness_activation_exponent", "fatigue_rate_scale", "fitness_enabled", "tone_torque_sd_nm", "biceps_v_max_m_per_s",
-    "subject_overrides", "gain_fes_min",
+    "subject_overrides", "gain_fes_min", "fes_train_cv",
 ];
 const SUBJECT_OVERRIDE_KEYS: &[&str] = &["muscle_strength_scale", "fatigue_rate_scale"];
 const FAULT_KEYS: &[&str] = &[
@@ -124,6 +124,9 @@ fn build_spec(d: &Bound<'_, PyDict>) -> PyResult<ElbowSessionSpec> {
     }
     if let Some(v) = get::<f64>(d, "biceps_v_max_m_per_s", "a number >= 0 m/s (0 = no force-velocity effect)")? {
         spec.biceps_v_max_m_per_s = v;
+    }
+    if let Some(v) = get::<f64>(d, "fes_train_cv", "a number in [0, 0.5] (0 = no train-to-train scatter)")? {
+        spec.fes_train_cv = v;
     }
     if let Some(v) = get::<f64>(d, "tone_torque_sd_nm", "a number >= 0 N m")? {
         spec.subject.tone_torque_sd_nm = v;

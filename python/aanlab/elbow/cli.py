@@ -69,6 +69,37 @@ def study_command(
                "gains.csv, stats.csv, figures)")
 
 
+@elbow_app.command("cohorts")
+def cohorts_command(
+    out: Path = typer.Option(..., "--out", help="Output folder (files appear only if the run succeeds)."),
+    seeds: str = typer.Option("0-3", "--seeds", help="Study seeds, one virtual cohort each: ranges and lists, e.g. 0-7 or 0,2,5."),
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML config of the study (keys of ElbowStudyConfig; its seed is replaced)."),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Write cohorts.png."),
+) -> None:
+    """The whole study once per seed: the thesis' values against the spread of simulated cohorts
+    (cohorts.csv, cohorts_summary.csv, cohorts.md, cohorts.png). About 2-6 s per cohort."""
+    from aanlab.config import load_config
+    from aanlab.elbow.cohorts import parse_seeds, run_cohorts_runner
+    from aanlab.elbow.study import ElbowStudyConfig
+    from aanlab.outputs import check_output_dir
+    from aanlab.recording import run_command
+
+    seed_list = parse_seeds(seeds)
+    study = load_config(config, ElbowStudyConfig, overrides={"figures": False})
+    check_output_dir(out)
+    prog, cb = _progress()
+
+    def runner(c: dict, tmp: Path) -> None:
+        with prog:
+            run_cohorts_runner(c, tmp, progress=cb)
+
+    # the manifest names the plain runner (importable), so that `aanlab rerun` reproduces the run
+    runner.__module__, runner.__qualname__ = "aanlab.elbow.cohorts", "run_cohorts_runner"
+    run_command("elbow.cohorts", {"study": study.to_dict(), "seeds": seed_list, "figures": figures}, out, runner=runner)
+    typer.echo(f"{len(seed_list)} cohorts written to {out} (cohorts.csv, cohorts_summary.csv, cohorts.md"
+               f"{', cohorts.png' if figures else ''})")
+
+
 class ElbowSessionConfig(ConfigModel):
     """Config of ``aanlab elbow session``."""
 

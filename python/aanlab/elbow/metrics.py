@@ -35,7 +35,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-__all__ = ["rmse", "r_squared", "assistance_indexes", "assistance_from_reps", "fatigue_index_pct", "fatigue_onset",
+__all__ = ["per_subject_reduction_pct", "rmse", "r_squared", "assistance_indexes", "assistance_from_reps", "fatigue_index_pct", "fatigue_onset",
            "motor_work_per_kg", "confusion_matrix", "intention_rates", "ANGLES_DEG"]
 
 #: The two target angles of the protocol (E-Sec 3.1), degrees.
@@ -203,3 +203,12 @@ def assistance_from_reps(reps: pd.DataFrame) -> pd.DataFrame:
                      "rmse_torque_nm": rt, "r2_torque": r2t, "n_samples": int(n)})
     return pd.DataFrame(rows, columns=["angle_deg", "rmse_angle_deg", "r2_angle", "rmse_torque_nm", "r2_torque",
                                        "n_samples"])
+
+
+def per_subject_reduction_pct(table: pd.DataFrame, column: str, reduced: str, baseline: str) -> pd.Series:
+    """Per subject 100·(1 − x_reduced / x_baseline) of ``column`` between two conditions of a
+    study table (``subject``, ``condition``, ``column``); subjects missing either are dropped."""
+    a = table[table.condition == reduced].set_index("subject")[column]
+    b = table[table.condition == baseline].set_index("subject")[column]
+    j = pd.concat({"a": a, "b": b}, axis=1).dropna()
+    return 100.0 * (1.0 - j["a"] / j["b"])

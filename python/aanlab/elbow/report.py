@@ -297,9 +297,8 @@ def write_report(res: "ElbowStudyResult", out: Path) -> Path:
              f"{_fmt(*mean_se(censored_onsets(ff.onset_rep, cfg.n_reps)))} | {tv:.2f}, {_p(pv)} | "
              f"{th['hybrid'][0]} ± {th['hybrid'][1]} | {th['fes'][0]} ± {th['fes'][1]} | {th['t']}, {th['p']} |")
     if len(fh) and len(ff):
-        j = fh.set_index("subject")["fatigue_pct"].to_frame("h").join(ff.set_index("subject")["fatigue_pct"].to_frame("f"))
-        red = 100.0 * (1.0 - j["h"] / j["f"])
-        red_txt = (f"{_fmt(*mean_se(red), 1)} %" if (j["f"] > 0).all()
+        red = M.per_subject_reduction_pct(f, "fatigue_pct", "hybrid", "fes")
+        red_txt = (f"{_fmt(*mean_se(red), 1)} %" if (ff.fatigue_pct > 0).all()
                    else "not meaningful here (the simulated FES fatigue is not positive for every subject)")
         L.append(f"\nPer-subject fatigue reduction Hybrid vs FES: {red_txt} "
                  f"(thesis {THESIS['fatigue_pct']['reduction_pct'][0]} ± {THESIS['fatigue_pct']['reduction_pct'][1]} %). "
@@ -314,8 +313,7 @@ def write_report(res: "ElbowStudyResult", out: Path) -> Path:
              f"{_fmt(*mean_se(we.work_j_per_kg), 3)} | {tv:.2f}, {_p(pv)} |\n| thesis (J/kg) | {th['hybrid'][0]} ± {th['hybrid'][1]} | "
              f"{th['exo'][0]} ± {th['exo'][1]} | {th['t']}, {th['p']} |")
     if len(wh) and len(we):
-        j = wh.set_index("subject")["work_j_per_kg"].to_frame("h").join(we.set_index("subject")["work_j_per_kg"].to_frame("e"))
-        red = 100.0 * (1.0 - j["h"] / j["e"])
+        red = M.per_subject_reduction_pct(w, "work_j_per_kg", "hybrid", "exo")
         L.append(f"\nPer-subject motor-work reduction Hybrid vs Exo: {_fmt(*mean_se(red), 1)} % "
                  f"(thesis {th['reduction_pct'][0]} ± {th['reduction_pct'][1]} %). Work = ∫|τ_m ω_m| dt / m over the "
                  "3-s trajectory windows (E-Eq 3.3; |P| is our reading, see metrics.py).\n")
@@ -372,7 +370,7 @@ DIFFERENCES = """\
   T_fat = 30 s the mean over the studies of seeds 0–3 is 22.6 % FES-only and 6.1 % Hybrid, so the
   Hybrid/FES ratio follows from the chosen exponent; it is not an independent prediction. A single
   seed's cohort lands anywhere between about 9 % and 31 % FES-only (seeds 0–7;
-  `examples/elbow_seed_spread.py` prints the per-seed table). The Hybrid's lower fatigue and later
+  `aanlab elbow cohorts --seeds 0-7` writes the per-seed table). The Hybrid's lower fatigue and later
   onset come from the controller (80 % initial share, GainFES falling after each Compensation)
   acting on that muscle.
 - **Fatigue estimate k (E-Eq 2.10–2.11)** needs a quasi-static arm, for which the thesis gives no
@@ -390,7 +388,11 @@ DIFFERENCES = """\
   until fatigue has removed the margin a 90° flexion has (FES torque at the trajectory's end
   carries the arm past 90°, where gravity stops growing); the real subjects' FES was far less
   repeatable (E-Fig 5.1), so their first shortfall came sooner. The simulated onset is a
-  consequence of the muscle model's gradual fatigue, not fitted.
+  consequence of the muscle model's gradual fatigue, not fitted. A random train-to-train scatter of
+  the FES torque (study config key `fes_train_cv`, off here) with a CV of 8 % brings the onsets to
+  the thesis' (FES 6.0, Hybrid 10.2 over seeds 0–7) but gives each 500-µs test train of E-Eq 3.2
+  its own factor, which drowns the fatigue contrast (Hybrid 9.7 % against FES 18.5 %); the thesis
+  has both, so it is not random scatter alone.
 - **τ_pre comes from the calibration** (E-Sec 3.2.2), whose 500-µs level is its last: the sweep
   (≈ 25 s of stimulation in 2 min) already costs part of the rested isometric capacity (compare
   the two model-truth rows above: rested → trial end against trial start → end), and E-Eq 3.2,

@@ -125,7 +125,8 @@ def run_sessions(specs: Iterable[Mapping[str, Any]], record_ticks: bool = True, 
     ``nominal_subject``, ``muscle`` (``study``/``biceps``), ``motor_velocity_max_rad_s``,
     ``record_every``, muscle overrides ``fitness_enabled``, ``fitness_t_fat_s``, ``fitness_t_rec_s``,
     ``fatigue_rate_scale`` (Ding 2003 rates; 0 in the study muscle), ``tone_torque_sd_nm`` (subject),
-    ``biceps_v_max_m_per_s`` (force–velocity factor; 0 = off), ``gain_fes_min`` (GainFES floor of
+    ``biceps_v_max_m_per_s`` (force–velocity factor; 0 = off), ``fes_train_cv`` (train-to-train
+    scatter of the FES torque, a CV in [0, 0.5]; the study's 0 by default), ``gain_fes_min`` (GainFES floor of
     the E-Eq 2.12 rule, in [0, 1], thesis 0.2), ``subject_overrides`` (a dict replacing the
     subject's drawn muscle factors: ``muscle_strength_scale`` × A_rest, ``fatigue_rate_scale`` ×
     fatigue rates / ÷ fitness T_fat, each > 0) and

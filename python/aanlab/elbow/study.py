@@ -82,6 +82,8 @@ class ElbowStudyConfig(ConfigModel):
     muscle_fitness_t_rec_s: Optional[PositiveFloat] = None
     #: Override of the exponent n of the activation in the fitness fatigue term (μmin − μ) aⁿ/T_fat, in [1, 4] (None: the core's study value).
     muscle_fitness_activation_exponent: Optional[float] = Field(default=None, ge=1.0, le=4.0)
+    #: Override of the train-to-train scatter of the FES torque (a coefficient of variation in [0, 0.5]; None: the core's study value 0, none; see ``STUDY_FES_TRAIN_CV`` in session.rs for what 0.04 and 0.08 do).
+    fes_train_cv: Optional[float] = Field(default=None, ge=0.0, le=0.5)
 
     @field_validator("subjects")
     @classmethod
@@ -155,7 +157,8 @@ def study_session_spec(cfg: ElbowStudyConfig, subject: int, condition: str,
                         gain_fes_min=cfg.gain_fes_min, resume_after_fault=cfg.resume_after_fault,
                         max_faults=cfg.max_faults, fitness_t_fat_s=cfg.muscle_fitness_t_fat_s,
                         fitness_t_rec_s=cfg.muscle_fitness_t_rec_s,
-                        fitness_activation_exponent=cfg.muscle_fitness_activation_exponent, **extra)
+                        fitness_activation_exponent=cfg.muscle_fitness_activation_exponent,
+                        fes_train_cv=cfg.fes_train_cv, **extra)
 
 
 #: Former private name of :func:`study_session_spec`.

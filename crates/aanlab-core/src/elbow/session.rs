@@ -52,6 +52,7 @@ use crate::elbow::controller::{AngleHint, Condition, ElbowController, ElbowContr
 use crate::elbow::ding2007::{self, AdvanceConsts, Ding2007Params, Ding2007Spec, Ding2007State, Pulse};
 use crate::elbow::emg::{self, EmgState};
 use crate::elbow::exosuit::{self, ExosuitOutput, ExosuitParams, ExosuitSpec, ExosuitState};
+use crate::elbow::noise::Gauss;
 use crate::elbow::fes_charge::{CalLevel, CalibrationParams, CalibrationSweep, FesCurve, MAX_CAL_LEVELS, PW_LIMIT_US};
 use crate::elbow::subject::{self, IntentLevel, SubjectParams, SubjectSpec, SubjectState, VariabilitySpec};
 use crate::error::{in_range, non_negative, positive, ParamError};
@@ -162,6 +163,17 @@ pub struct ElbowSessionSpec {
     /// index (E-Eq 3.2) no longer separates them (default study: FES 1.5 %, Hybrid −0.5 %); the
     /// calibration and current selection would need revisiting together with it (not done).
     pub biceps_v_max_m_per_s: f64,
+    /// Train-to-train scatter of the FES torque (coefficient of variation; 0 = none): every
+    /// stimulation train (a run of ticks with PW > 0: a repetition, a calibration level, a
+    /// 500-µs test) scales the biceps torque by its own factor, lognormal with mean 1 and this
+    /// CV, from the session's seeded stream. It stands for what makes surface FES less
+    /// repeatable than a model muscle — the muscle moving under the electrodes as the elbow
+    /// flexes, skin impedance, recruitment order — which the thesis names (E-Sec 5.1.1, E-Fig 5.1:
+    /// FES "sometimes overshooting and sometimes being incapable") but does not quantify. Its
+    /// order: trial-to-trial CVs of electrically evoked torque of 5–8 % for isometric test–retest
+    /// of the knee extensors (evoked twitch peak torque, 20–115° of knee angle; interday). The
+    /// study uses [`STUDY_FES_TRAIN_CV`] (0, and why).
+    pub fes_train_cv: f64,
     /// Delay of the first attempt after the thresholds are armed, s (*chosen* 0.5).
     pub attempt_delay_s: f64,
     /// Pause before retrying after an attempt that triggered nothing, s (*chosen* 1.0).
@@ -278,7 +290,7 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   7.1 %, before the controller's fatigue window measured most Compensations, see
 ///   `ElbowControllerParams::default`). The Hybrid/FES ratio is therefore a consequence of the
 ///   chosen exponent, not an independent prediction.
-///   `examples/elbow_seed_spread.py` prints the per-seed table.
+///   `aanlab elbow cohorts --seeds 0-7 --out DIR` writes the per-seed table.
 /// - With these, in the default study (seed 0), the calibration (≈ 25 s of stimulation in 2 min,
 ///   τ_pre at its end) costs ≈ 9 % of the rested isometric capacity at 90° and the FES trial ≈ 9 %
 ///   more (the report's model-truth rows): E-Eq 3.2, which starts at τ_pre, sees only the trial's
@@ -300,6 +312,15 @@ pub fn study_muscle_spec() -> Ding2007Spec {
 pub const STUDY_FITNESS_T_FAT_S: f64 = 30.0;
 /// Exponent n of the activation in the study muscle's fitness fatigue term (see [`study_muscle_spec`]).
 pub const STUDY_FITNESS_ACTIVATION_EXPONENT: f64 = 2.0;
+/// Train-to-train CV of the study's FES torque (see [`ElbowSessionSpec::fes_train_cv`]): 0, no
+/// scatter. Measured over the studies of seeds 0–7 (`aanlab elbow cohorts`, the study config key
+/// `fes_train_cv`): with CV 0.08 the fatigue onsets come close to the thesis' (FES rep 6.0 against
+/// 5.5, Hybrid 10.2 against 14.5; without scatter 14.0 and 18.3), but every 500-µs test train of
+/// E-Eq 3.2 gets its own factor, so the per-subject fatigue index carries ≈ 11 points of noise:
+/// FES 18.5 %, Hybrid 9.7 % (thesis 22.37 / 6.89 %), reduction of the means 34 % (thesis 69 %).
+/// CV 0.04: onsets 11.9 / 15.8, fatigue 19.8 / 7.7 %. The thesis' clear fatigue contrast *and*
+/// early FES onset are not both reproduced by random per-train scatter, so the study leaves it off.
+pub const STUDY_FES_TRAIN_CV: f64 = 0.0;
 /// RV98 fitness recovery time constant of the study muscle, s (see [`study_muscle_spec`]).
 pub const STUDY_FITNESS_T_REC_S: f64 = 600.0;
 
@@ -343,6 +364,7 @@ impl ElbowSessionSpec {
             biceps_moment_arm_ext_m: 0.040,
             biceps_moment_arm_peak_m: 0.040,
             biceps_v_max_m_per_s: 0.0,
+            fes_train_cv: STUDY_FES_TRAIN_CV,
             attempt_delay_s: 0.5,
             retry_pause_s: 1.0,
             stim_watchdog_s: 0.2,
@@ -709,6 +731,8 @@ pub struct ElbowSession {
     cal: CalibrationParams,
     dt_s: f64,
     pulse_period_ticks: u64,
+    /// σ = sqrt(ln(1 + CV²)) of the lognormal train factor (0: no scatter).
+    train_sigma: f64,
     current_amp: f64,
     /// Decay factors of the muscle's 1-tick step (precomputed once).
     muscle_k: AdvanceConsts,
@@ -770,6 +794,12 @@ struct Plant {
     sc: (f64, f64),
     stim_pw_us: f64,
     stim_since_cmd_s: f64,
+    /// The current train's torque factor (see `ElbowSessionSpec::fes_train_cv`; 1 without scatter)
+    /// and whether the stimulator delivered on the previous tick (a train starts on 0 → > 0).
+    train_gain: f64,
+    stim_was_on: bool,
+    train_rng: Rng,
+    train_gauss: Gauss,
     idle_s: f64,
     tick: u64,
     /// `tick mod pulse_period_ticks`, kept as a wrapping counter (no 64-bit division per tick).
@@ -959,6 +989,7 @@ impl ElbowSession {
         in_range("session.biceps_moment_arm_ext_m", spec.biceps_moment_arm_ext_m, 0.0, 0.1, "in [0, 0.1] m")?;
         in_range("session.biceps_moment_arm_peak_m", spec.biceps_moment_arm_peak_m, 0.001, 0.1, "in [0.001, 0.1] m")?;
         in_range("session.biceps_v_max_m_per_s", spec.biceps_v_max_m_per_s, 0.0, 100.0, "in [0, 100] m/s (0 = off)")?;
+        in_range("session.fes_train_cv", spec.fes_train_cv, 0.0, 0.5, "in [0, 0.5] (0 = none)")?;
         non_negative("session.attempt_delay_s", spec.attempt_delay_s, ">= 0 s")?;
         non_negative("session.retry_pause_s", spec.retry_pause_s, ">= 0 s")?;
         positive("session.stim_watchdog_s", spec.stim_watchdog_s, "> 0 s")?;
@@ -1007,7 +1038,8 @@ impl ElbowSession {
         let pulse_period_ticks = if period < 1.0 { 1 } else { period as u64 };
         in_range("session.current_margin", spec.current_margin, 0.1, 10.0, "in [0.1, 10]")?;
         let muscle_k = AdvanceConsts::new(&muscle, dt_s);
-        let mut session = Self { spec, subject, arm, muscle, exo, ctrl, cal, dt_s, pulse_period_ticks,
+        let train_sigma = libm::sqrt(libm::log1p(spec.fes_train_cv * spec.fes_train_cv));
+        let mut session = Self { spec, subject, arm, muscle, exo, ctrl, cal, dt_s, pulse_period_ticks, train_sigma,
                                  current_amp: subject.current_amp(), muscle_k, capacity_rested_nm: f64::NAN };
         let rest = Ding2007State::rest(&session.muscle);
         let mut tau_ref = f64::NAN;
@@ -1136,6 +1168,13 @@ impl ElbowSession {
             }
         }
         let stim_on = pl.stim_pw_us > 0.0;
+        if stim_on && !pl.stim_was_on && self.train_sigma > 0.0 {
+            // a new train: its torque factor, lognormal with mean 1 (E[e^{σz − σ²/2}] = 1)
+            cold_path();
+            let z = pl.train_gauss.next(&mut pl.train_rng);
+            pl.train_gain = elementary::exp(self.train_sigma * z - 0.5 * self.train_sigma * self.train_sigma);
+        }
+        pl.stim_was_on = stim_on;
         let pulse = if stim_on && pl.pulse_phase == 0 {
             Pulse::new(pl.stim_pw_us * 1e-6, self.current_amp).ok()
         } else {
@@ -1168,7 +1207,7 @@ impl ElbowSession {
         } else {
             1.0
         };
-        let tau_fes = force_before * fv * r;
+        let tau_fes = force_before * fv * r * pl.train_gain;
         let so = subject::step(&self.subject, &mut pl.subj, dt);
         if motor.is_some() {
             pl.emg_out = emg::step(self.subject.emg(), &mut pl.emg, so.activation, stim_on, dt);
@@ -1279,6 +1318,7 @@ impl ElbowSession {
         let subj_seed = root.next_u64();
         let emg_seed = root.next_u64();
         let exo_seed = root.next_u64();
+        let train_seed = root.next_u64();
         let theta0 = 0.0;
         let motor_on = spec.condition != Condition::Fes;
         let pre = if motor_on { spec.pretension_n } else { 0.0 };
@@ -1293,6 +1333,10 @@ impl ElbowSession {
             sc: elementary::sin_cos(theta0),
             stim_pw_us: 0.0,
             stim_since_cmd_s: 0.0,
+            train_gain: 1.0,
+            stim_was_on: false,
+            train_rng: Rng::new(train_seed),
+            train_gauss: Gauss::new(),
             idle_s: 0.0,
             tick: 0,
             pulse_phase: 0,
@@ -1895,6 +1939,48 @@ mod tests {
         let mut c = SummarySink::default();
         assert_eq!(std::format!("{:?}", s.run(&mut c)), std::format!("{sa:?}"));
         assert_eq!(std::format!("{:?}", c.reps), std::format!("{:?}", a.reps));
+    }
+
+    /// The train factor of `fes_train_cv`: the calibration's PW schedule is open loop, so the
+    /// muscle force of a session with scatter equals that without bit for bit, and the torque
+    /// ratio of the two is the factor itself — constant within each train, lognormal across the
+    /// 19 trains that make force with mean 1 and the given CV (σ = sqrt(ln(1 + CV²)); bounds at
+    /// ≈ 3 standard errors of 19 draws).
+    #[test]
+    fn fes_train_scatter_is_one_lognormal_factor_per_train() {
+        let run = |cv: f64| {
+            let mut spec = ElbowSessionSpec::for_study(0, 2, Condition::Fes, 0);
+            spec.post_test = false;
+            spec.record_calibration_ticks = true;
+            spec.fes_train_cv = cv;
+            let mut sink = VecElbowSink::default();
+            ElbowSession::new(spec).unwrap().run(&mut sink);
+            sink.ticks
+        };
+        let (plain, scattered) = (run(0.0), run(0.2));
+        assert_eq!(plain.len(), scattered.len());
+        let mut factors = std::vec::Vec::new();
+        let mut current: std::vec::Vec<f64> = std::vec::Vec::new();
+        for (a, b) in plain.iter().zip(&scattered) {
+            assert_eq!(a.force_n.to_bits(), b.force_n.to_bits(), "the muscle must not see the scatter");
+            if a.pw_stim_us > 0.0 && a.force_n > 1.0 {
+                current.push(b.tau_fes_n_m / a.tau_fes_n_m);
+            } else if a.pw_stim_us == 0.0 && !current.is_empty() {
+                let (lo, hi) = current.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+                assert!(hi - lo < 1e-12 * hi, "factor changed within a train: {lo} … {hi}");
+                factors.push(current[0]);
+                current.clear();
+            }
+        }
+        // one per level that makes force: 140 … 500 µs (below pd0 = 131.4 µs there is none)
+        assert_eq!(factors.len(), 19, "one factor per calibration level with force");
+        let sigma = libm::sqrt(libm::log1p(0.04));
+        let logs: std::vec::Vec<f64> = factors.iter().map(|f| libm::log(*f)).collect();
+        let n = logs.len() as f64;
+        let mean = logs.iter().sum::<f64>() / n;
+        let sd = libm::sqrt(logs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0));
+        assert!((mean + 0.5 * sigma * sigma).abs() < 3.0 * sigma / libm::sqrt(n), "mean log {mean}");
+        assert!(sd > 0.6 * sigma && sd < 1.4 * sigma, "sd of log {sd} vs sigma {sigma}");
     }
 
     #[test]
