@@ -232,32 +232,33 @@ def bench_elbow(n_reps: int = 30, repeats: int = 3) -> dict[str, float]:
 
     MuJoCo: ``mj_step`` of the myo-sim model (6 muscles, 1 DoF) at its own timestep (2 ms) with a
     constant excitation, the step loop inside MuJoCo's C code (``nstep``), for the simulated
-    duration of the session; physics only (no controller). Best of ``repeats``.
+    duration of the session; physics only (no controller). Best of ``repeats`` interleaved rounds
+    (each round times all three once).
     """
     import mujoco  # test/bench extra
 
-    def ours(spec: dict[str, Any]) -> tuple[float, int]:
-        best, ticks = float("inf"), 0
-        for _ in range(repeats):
-            ticks, wall = _core.elbow_time_sessions([spec], threads=1)
-            best = min(best, wall * 1e9 / ticks)  # 1 tick = 1 simulated ms
-        return best, ticks
-
-    best_ours, ticks = ours(session_spec(5, "hybrid", n_reps=n_reps, study_seed=0))
-    best_reps, reps_ticks = ours(session_spec(5, "hybrid", n_reps=n_reps, study_seed=0, run_calibration=False,
-                                              post_test=False, fes_curve_abc=[0.107, 0.0168, 0.0148]))
+    session = session_spec(5, "hybrid", n_reps=n_reps, study_seed=0)
+    reps_only = session_spec(5, "hybrid", n_reps=n_reps, study_seed=0, run_calibration=False, post_test=False,
+                             fes_curve_abc=[0.107, 0.0168, 0.0148])
     model = mujoco.MjModel.from_xml_path(str(myoelbow_xml_path()))
     data = mujoco.MjData(model)
-    sim_s = ticks * 1e-3
-    n = max(1, int(round(sim_s / model.opt.timestep)))
-    best_mj = float("inf")
+    best_ours = best_reps = best_mj = float("inf")
+    ticks = reps_ticks = n = 0
+    # interleaved (ours, ours reps-only, MuJoCo) rounds, best of each: on a shared machine whose
+    # speed drifts, back-to-back blocks of one side would skew the ratio
     for _ in range(repeats):
+        ticks, wall = _core.elbow_time_sessions([session], threads=1)
+        best_ours = min(best_ours, wall * 1e9 / ticks)  # 1 tick = 1 simulated ms
+        reps_ticks, wall = _core.elbow_time_sessions([reps_only], threads=1)
+        best_reps = min(best_reps, wall * 1e9 / reps_ticks)
+        n = max(1, int(round(ticks * 1e-3 / model.opt.timestep)))
         mujoco.mj_resetData(model, data)
         data.ctrl[:] = 0.3
         t0 = time.perf_counter()
         mujoco.mj_step(model, data, nstep=n)
         wall = time.perf_counter() - t0
         best_mj = min(best_mj, wall * 1e9 / (n * model.opt.timestep * 1e3))
+    sim_s = ticks * 1e-3
     return {"aanlab_ns_per_sim_ms": best_ours, "mujoco_ns_per_sim_ms": best_mj, "ratio": best_mj / best_ours,
             "sim_s": sim_s, "mujoco_timestep_s": float(model.opt.timestep),
             "reps_aanlab_ns_per_sim_ms": best_reps, "reps_ratio": best_mj / best_reps, "reps_sim_s": reps_ticks * 1e-3}
