@@ -240,7 +240,8 @@ def write_report(res: "ElbowStudyResult", out: Path) -> Path:
              f"(half 60°, half 90°, per-subject random order), seed {cfg.seed}, initial GainFES {cfg.gain_fes_initial}. "
              "Values are mean ± SE over subjects, as in the thesis (E-Sec 3.3). Every session: calibration sweep "
              "20…500 µs (fit of E-Eq 2.6), the flexions, a post-trial 500-µs test; fully rested muscle at the start "
-             "of every condition.\n")
+             "of every condition. The subjects are one drawn cohort: `aanlab elbow cohorts --seeds 0-7 --out DIR` "
+             "puts the thesis' values next to the spread of eight.\n")
     # sessions
     nf = int(sess["n_faults"].sum()) if len(sess) else 0
     L.append("## Sessions\n")
@@ -384,10 +385,12 @@ DIFFERENCES = """\
   the stimulated muscle's own damping, presumably settled.
 - **Fatigue onset** (first Compensation) comes later than in the thesis for FES alone (mean of
   seeds 0–7: rep 14 against 5.5) and about as late for the Hybrid (18 against 14.5). In the
-  simulation the calibrated open-loop PW delivers its torque reference within a few per cent
-  until fatigue has removed the margin a 90° flexion has (FES torque at the trajectory's end
-  carries the arm past 90°, where gravity stops growing); the real subjects' FES was far less
-  repeatable (E-Fig 5.1), so their first shortfall came sooner. The simulated onset is a
+  simulation the open-loop FES starts with a margin: over the last 0.5 s of the first flexions the
+  delivered FES torque is 2–9 % above τ_ref^FES (seed 0, five of six subjects), because the
+  calibrated curve is conservative above ≈ 220 µs, where the calibration's kinematic torque
+  estimate saturates near m g l_c (see "Torque from the Dynamic Arm Module" below); fatigue must
+  first use up that margin. The real subjects' FES was also far less repeatable (E-Fig 5.1), so
+  their first shortfall came sooner. The simulated onset is a
   consequence of the muscle model's gradual fatigue, not fitted. A random train-to-train scatter of
   the FES torque (study config key `fes_train_cv`, off here) with a CV of 8 % brings the onsets to
   the thesis' (FES 6.0, Hybrid 10.2 over seeds 0–7) but gives each 500-µs test train of E-Eq 3.2
