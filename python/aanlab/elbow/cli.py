@@ -96,7 +96,7 @@ def cohorts_command(
     # the manifest names the plain runner (importable), so that `aanlab rerun` reproduces the run
     runner.__module__, runner.__qualname__ = "aanlab.elbow.cohorts", "run_cohorts_runner"
     run_command("elbow.cohorts", {"study": study.to_dict(), "seeds": seed_list, "figures": figures}, out, runner=runner)
-    typer.echo(f"{len(seed_list)} cohorts written to {out} (cohorts.csv, cohorts_summary.csv, cohorts.md"
+    typer.echo(f"{len(seed_list)} cohort{'s' if len(seed_list) != 1 else ''} written to {out} (cohorts.csv, cohorts_summary.csv, cohorts.md"
                f"{', cohorts.png' if figures else ''})")
 
 
