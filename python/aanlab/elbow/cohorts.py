@@ -94,16 +94,15 @@ def headline_measures(tables: Mapping[str, pd.DataFrame], n_reps: int) -> dict[s
     then meaningless, as in the report), and it is unstable when one is small (one subject at 1 %
     FES-only and 3 % Hybrid contributes −200 %); the reduction of the two conditions' means
     (thesis: 1 − 6.89/22.37 = 69.2 %) is the robust companion."""
-    nan = float("nan")
     fat, work, m, gains, it = (tables[k] for k in ("fatigue", "motor_work", "metrics", "gains", "intention"))
 
     def cond_mean(df: pd.DataFrame, cond: str, col: str) -> float:
         x = df.loc[df.condition == cond, col]
-        return float(x.mean()) if len(x) else nan
+        return float(x.mean()) if len(x) else _NAN
 
     def onset(cond: str) -> float:
         x = fat.loc[fat.condition == cond, "onset_rep"]
-        return float(censored_onsets(x, n_reps).mean()) if len(x) else nan
+        return float(censored_onsets(x, n_reps).mean()) if len(x) else _NAN
 
     fes_fat = fat.loc[fat.condition == "fes", "fatigue_pct"]
     red_fat = M.per_subject_reduction_pct(fat, "fatigue_pct", "hybrid", "fes")
@@ -112,15 +111,15 @@ def headline_measures(tables: Mapping[str, pd.DataFrame], n_reps: int) -> dict[s
     return {
         "fatigue_fes_pct": cond_mean(fat, "fes", "fatigue_pct"),
         "fatigue_hybrid_pct": cond_mean(fat, "hybrid", "fatigue_pct"),
-        "fatigue_reduction_pct": float(red_fat.mean()) if len(red_fat) and (fes_fat > 0).all() else nan,
+        "fatigue_reduction_pct": float(red_fat.mean()) if len(red_fat) and (fes_fat > 0).all() else _NAN,
         "fatigue_reduction_of_means_pct": 100.0 * (1.0 - cond_mean(fat, "hybrid", "fatigue_pct") / cond_mean(fat, "fes", "fatigue_pct")),
         "onset_fes_rep": onset("fes"),
         "onset_hybrid_rep": onset("hybrid"),
-        "lowest_gain_fes": float(gains["gain_fes"].min()) if len(gains) else nan,
-        "intention_accuracy_pct": 100.0 * rates.get("accuracy", nan),
-        "intention_correct_60_pct": 100.0 * rates.get("correct_60", nan),
-        "intention_correct_90_pct": 100.0 * rates.get("correct_90", nan),
-        "work_reduction_pct": float(red_work.mean()) if len(red_work) else nan,
+        "lowest_gain_fes": float(gains["gain_fes"].min()) if len(gains) else _NAN,
+        "intention_accuracy_pct": 100.0 * rates.get("accuracy", _NAN),
+        "intention_correct_60_pct": 100.0 * rates.get("correct_60", _NAN),
+        "intention_correct_90_pct": 100.0 * rates.get("correct_90", _NAN),
+        "work_reduction_pct": float(red_work.mean()) if len(red_work) else _NAN,
         "rmse_angle_exo_deg": cond_mean(m, "exo", "rmse_angle_deg"),
         "rmse_angle_fes_deg": cond_mean(m, "fes", "rmse_angle_deg"),
         "rmse_angle_hybrid_deg": cond_mean(m, "hybrid", "rmse_angle_deg"),
@@ -152,9 +151,9 @@ def summarize_cohorts(per_seed: pd.DataFrame) -> pd.DataFrame:
     for key, (label, thesis, thesis_se) in MEASURES.items():
         x = per_seed[key].dropna().to_numpy(float)
         n = len(x)
-        lo, hi = (float(x.min()), float(x.max())) if n else (float("nan"), float("nan"))
-        rows.append({"measure": key, "label": label, "n": n, "mean": float(x.mean()) if n else float("nan"),
-                     "sd": float(x.std(ddof=1)) if n > 1 else float("nan"), "min": lo, "max": hi,
+        lo, hi = (float(x.min()), float(x.max())) if n else (_NAN, _NAN)
+        rows.append({"measure": key, "label": label, "n": n, "mean": float(x.mean()) if n else _NAN,
+                     "sd": float(x.std(ddof=1)) if n > 1 else _NAN, "min": lo, "max": hi,
                      "thesis": thesis, "thesis_se": thesis_se, "thesis_in_range": bool(n and lo <= thesis <= hi)})
     return pd.DataFrame(rows)
 
