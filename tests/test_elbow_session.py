@@ -286,3 +286,18 @@ def test_gain_fes_floor_reaches_the_controller():
                                   high.reps.iloc[:first + 1].drop(columns="gain_fes_next"))
     assert high.reps["gain_fes_next"].iloc[first] == 0.0
     assert low.reps["gain_fes_next"].iloc[first] > 0.0
+
+
+def test_fitness_layers_reach_the_muscle_and_are_validated():
+    # recruitment layers (Ding2007Spec::fitness_layers): with K = 4 only the units a PW recruits
+    # fatigue, so the recruited ones fatigue faster than a single pool and the FES torque of the
+    # same flexions falls sooner; the pool-mean fitness at the end is higher (unrecruited layers)
+    one = run_session(0, "fes", 4, record_ticks=False, run_calibration=False, post_test=False,
+                      fes_curve_abc=[0.107, 0.0168, 0.0148])
+    four = run_session(0, "fes", 4, record_ticks=False, run_calibration=False, post_test=False,
+                       fes_curve_abc=[0.107, 0.0168, 0.0148], fitness_layers=4)
+    assert one.summary != four.summary
+    for extra, msg in [({"fitness_layers": 0}, r"^fitness_layers: expected an integer in \[1, 8\], got 0$"),
+                       ({"fitness_layers": 2, "muscle": "biceps"}, r"^fitness_layers: expected 1 unless fatigue_rate_scale = 0")]:
+        with pytest.raises(ValueError, match=msg):
+            run_session(0, "fes", 1, record_ticks=False, **extra)

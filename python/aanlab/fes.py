@@ -72,7 +72,9 @@ class Ding2007:
         ``fatigue_rate_scale``, ``current_ref_amp``, ``current_sat_amp``,
         ``recruit_slope_per_amp``, ``recruit_offset``, and the optional Riener & Veltink 1998
         fitness state: ``fitness_enabled`` (default False), ``fitness_min``, ``fitness_t_fat_s``,
-        ``fitness_t_rec_s``. A bad value raises a one-line
+        ``fitness_t_rec_s``, ``fitness_activation_exponent`` and ``fitness_layers`` (an integer
+        1-8: recruitment layers, each with its own fitness, of which a pulse fatigues only those
+        it recruits; > 1 needs ``fatigue_rate_scale=0``). A bad value raises a one-line
         ``ValueError`` naming the field, e.g. ``tau_c_s: expected > 0 s, got -1``.
     """
 

@@ -23,7 +23,7 @@ const KEYS: &[&str] = &[
     "subject", "condition", "n_reps", "study_seed", "angles_deg", "seed", "gain_fes_initial", "resume_after_fault",
     "max_faults", "tune_current", "run_calibration", "post_test", "fes_curve_abc", "record_calibration_ticks",
     "faults", "nominal_subject", "muscle", "motor_velocity_max_rad_s", "record_every", "fitness_t_fat_s",
-    "fitness_t_rec_s", "fitness_activation_exponent", "fatigue_rate_scale", "fitness_enabled", "tone_torque_sd_nm", "biceps_v_max_m_per_s",
+    "fitness_t_rec_s", "fitness_activation_exponent", "fitness_min", "fitness_layers", "fatigue_rate_scale", "fitness_enabled", "tone_torque_sd_nm", "biceps_v_max_m_per_s",
     "subject_overrides", "gain_fes_min", "fes_train_cv",
 ];
 const SUBJECT_OVERRIDE_KEYS: &[&str] = &["muscle_strength_scale", "fatigue_rate_scale"];
@@ -139,6 +139,12 @@ fn build_spec(d: &Bound<'_, PyDict>) -> PyResult<ElbowSessionSpec> {
     }
     if let Some(v) = get::<f64>(d, "fitness_activation_exponent", "a number in [1, 4]")? {
         spec.muscle.fitness_activation_exponent = v;
+    }
+    if let Some(v) = get::<u32>(d, "fitness_layers", "an integer in [1, 8]")? {
+        spec.muscle.fitness_layers = v;
+    }
+    if let Some(v) = get::<f64>(d, "fitness_min", "a number in [0, 0.999]")? {
+        spec.muscle.fitness_min = v;
     }
     if let Some(v) = get::<f64>(d, "fatigue_rate_scale", "a number >= 0")? {
         spec.muscle.fatigue_rate_scale = v;

@@ -16,6 +16,9 @@ const FLOAT_FIELDS: [&str; 21] = [
     "fitness_t_fat_s", "fitness_t_rec_s", "fitness_activation_exponent",
 ];
 
+/// Names of the integer fields of `Ding2007Spec`.
+const INT_FIELDS: [&str; 1] = ["fitness_layers"];
+
 /// Names of the bool fields of `Ding2007Spec`.
 const BOOL_FIELDS: [&str; 2] = ["r0_uses_km_state", "fitness_enabled"];
 
@@ -54,6 +57,7 @@ fn spec_to_dict<'py>(py: Python<'py>, s: &Ding2007Spec) -> PyResult<Bound<'py, P
     }
     d.set_item("r0_uses_km_state", s.r0_uses_km_state)?;
     d.set_item("fitness_enabled", s.fitness_enabled)?;
+    d.set_item("fitness_layers", s.fitness_layers)?;
     Ok(d)
 }
 
@@ -88,14 +92,18 @@ impl PyDing2007Params {
                         PyValueError::new_err(format!("{key}: expected True or False, got {}", v.repr().map(|r| r.to_string()).unwrap_or_default()))
                     })?;
                     if key == "r0_uses_km_state" { spec.r0_uses_km_state = b } else { spec.fitness_enabled = b }
+                } else if INT_FIELDS.contains(&key.as_str()) {
+                    spec.fitness_layers = v.extract().map_err(|_| {
+                        PyValueError::new_err(format!("{key}: expected an integer in [1, 8], got {}", v.repr().map(|r| r.to_string()).unwrap_or_default()))
+                    })?;
                 } else if let Some(slot) = field_mut(&mut spec, &key) {
                     *slot = v.extract().map_err(|_| {
                         PyValueError::new_err(format!("{key}: expected a number, got {}", v.repr().map(|r| r.to_string()).unwrap_or_default()))
                     })?;
                 } else {
                     return Err(PyValueError::new_err(format!(
-                        "{key}: unknown parameter; expected one of {}, {}",
-                        FLOAT_FIELDS.join(", "), BOOL_FIELDS.join(", ")
+                        "{key}: unknown parameter; expected one of {}, {}, {}",
+                        FLOAT_FIELDS.join(", "), INT_FIELDS.join(", "), BOOL_FIELDS.join(", ")
                     )));
                 }
             }

@@ -395,7 +395,11 @@ DIFFERENCES = """\
   the FES torque (study config key `fes_train_cv`, off here) with a CV of 8 % brings the onsets to
   the thesis' (FES 6.0, Hybrid 10.2 over seeds 0–7) but gives each 500-µs test train of E-Eq 3.2
   its own factor, which drowns the fatigue contrast (Hybrid 9.7 % against FES 18.5 %); the thesis
-  has both, so it is not random scatter alone.
+  has both, so it is not random scatter alone. Recruitment layers of the muscle's fitness (study
+  config key `muscle_fitness_layers`, off here: surface FES recruits a spatially fixed set of motor
+  units and only those fatigue) bring the FES-only onset to rep 7.0 at the same FES-only fatigue
+  (21.2 %, K = 8, T_fat = 80 s, seeds 0–7), but the Hybrid, whose PW is close to the FES-only one,
+  then fatigues 11.2 % (onset 11.4); see `study_muscle_spec` in session.rs for the variants.
 - **τ_pre comes from the calibration** (E-Sec 3.2.2), whose 500-µs level is its last: the sweep
   (≈ 25 s of stimulation in 2 min) already costs part of the rested isometric capacity (compare
   the two model-truth rows above: rested → trial end against trial start → end), and E-Eq 3.2,

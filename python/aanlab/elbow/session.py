@@ -124,6 +124,7 @@ def run_sessions(specs: Iterable[Mapping[str, Any]], record_ticks: bool = True, 
     ``run_calibration``, ``post_test``, ``fes_curve_abc``, ``record_calibration_ticks``,
     ``nominal_subject``, ``muscle`` (``study``/``biceps``), ``motor_velocity_max_rad_s``,
     ``record_every``, muscle overrides ``fitness_enabled``, ``fitness_t_fat_s``, ``fitness_t_rec_s``,
+    ``fitness_activation_exponent``, ``fitness_min`` (RV98 μmin), ``fitness_layers`` (recruitment layers K, 1-8),
     ``fatigue_rate_scale`` (Ding 2003 rates; 0 in the study muscle), ``tone_torque_sd_nm`` (subject),
     ``biceps_v_max_m_per_s`` (force–velocity factor; 0 = off), ``fes_train_cv`` (train-to-train
     scatter of the FES torque, a CV in [0, 0.5]; the study's 0 by default), ``gain_fes_min`` (GainFES floor of

@@ -65,7 +65,13 @@
 //!   RV98's normalised activation: recruitment `g λ` (capped at 1) times `CN/(Km + CN)`.
 //!   Defaults μmin = 0.2, Tfat = 30 s, Trec = 50 s are RV98's, as used by cocofest's
 //!   `VeltinkRienerModelPulseIntensityWithFatigue`.
+//! - Optional recruitment layers of μ (`fitness_layers` = K, default 1): surface FES recruits a
+//!   spatially fixed set of motor units, more of them as the charge grows, so only the recruited
+//!   units fatigue. The pool r ∈ [0, 1] is cut into K layers with their own μ_k; at r = min(gλ, 1)
+//!   layer k is recruited to φ_k = clamp(rK − k, 0, 1) and obeys the μ equation above with
+//!   a_k = φ_k CN/(Km + CN), and A_eff uses Σφ_k μ_k / Σφ_k. K = 1 is the equation above exactly.
 use crate::elementary;
+use crate::math::cold_path;
 use crate::error::{in_range, non_negative, positive, ParamError};
 
 /// All parameters of the muscle model, SI units, plain data. Validate with [`Ding2007Params::new`].
@@ -121,7 +127,21 @@ pub struct Ding2007Spec {
     /// power law in the relative intensity with an exponent well above 1 in magnitude; Frey-Law &
     /// Avin 2010, Ergonomics 53:109). Recovery keeps RV98's (1 − a) factor.
     pub fitness_activation_exponent: f64,
+    /// K: recruitment layers of the fitness state, 1 to [`MAX_FITNESS_LAYERS`] (1: one μ for the
+    /// whole muscle, the RV98 model). Surface stimulation recruits its motor units in a spatially
+    /// fixed order — the same units on every pulse, more (deeper) ones as the charge grows
+    /// (Maffiuletti 2010, Eur J Appl Physiol 110:223; Bickel, Gregory & Dean 2011, Eur J Appl
+    /// Physiol 111:2399) — so only the recruited units fatigue, and a higher PW reaches fresh
+    /// ones (which is what the thesis' PW offset, E-Eq 2.8, exploits). With K > 1 the recruitable
+    /// pool r ∈ [0, 1] is cut into K equal layers, each with its own μ_k; at recruitment
+    /// r = min(gλ, 1) layer k is recruited to the fraction φ_k = clamp(rK − k, 0, 1), fatigues with
+    /// activation a_k = φ_k x, and A_eff uses the recruited units' mean fitness Σφ_k μ_k / Σφ_k.
+    /// Requires the Ding 2003 rates off (`fatigue_rate_scale = 0`).
+    pub fitness_layers: u32,
 }
+
+/// Most recruitment layers of the fitness state ([`Ding2007Spec::fitness_layers`]).
+pub const MAX_FITNESS_LAYERS: usize = 8;
 
 impl Default for Ding2007Spec {
     /// The published quadriceps parameters: D07 force model, D03 fatigue rates, H18 amplitude curve.
@@ -181,6 +201,7 @@ impl Ding2007Spec {
             fitness_t_fat_s: 30.0,
             fitness_t_rec_s: 50.0,
             fitness_activation_exponent: 1.0,
+            fitness_layers: 1,
         }
     }
 
@@ -258,6 +279,14 @@ impl Ding2007Params {
         positive("fitness_t_fat_s", spec.fitness_t_fat_s, "> 0 s")?;
         positive("fitness_t_rec_s", spec.fitness_t_rec_s, "> 0 s")?;
         in_range("fitness_activation_exponent", spec.fitness_activation_exponent, 1.0, 4.0, "in [1, 4]")?;
+        in_range("fitness_layers", spec.fitness_layers as f64, 1.0, MAX_FITNESS_LAYERS as f64, "an integer in [1, 8]")?;
+        if spec.fitness_layers > 1 && spec.fatigue_rate_scale != 0.0 {
+            return Err(ParamError {
+                field: "fitness_layers",
+                value: spec.fitness_layers as f64,
+                allowed: "1 unless fatigue_rate_scale = 0 (layers are not implemented with the Ding 2003 rates)",
+            });
+        }
         let at_ref = libm::tanh(spec.recruit_slope_per_amp * (spec.current_ref_amp - spec.current_sat_amp))
             + spec.recruit_offset;
         if at_ref.is_nan() || at_ref <= 1e-9 {
@@ -363,8 +392,12 @@ pub struct Ding2007State {
     pub tau1_s: f64,
     /// Km: cross-bridge sensitivity (fatigue state), unitless.
     pub km: f64,
-    /// μ: RV98 fitness, unitless in (μmin, 1]; stays 1 unless `fitness_enabled`.
+    /// μ: RV98 fitness, unitless in (μmin, 1]; stays 1 unless `fitness_enabled`. With
+    /// recruitment layers (`fitness_layers` = K > 1) the mean of the K layers' μ_k (the fitness of
+    /// the whole recruitable pool).
     pub fitness: f64,
+    /// μ_k of the recruitment layers k < K (1 beyond K, and unused with K = 1), unitless.
+    pub fitness_layer: [f64; MAX_FITNESS_LAYERS],
     /// S = Σ R_i exp(-(t - t_i)/τc), the running pulse sum, unitless.
     pub pulse_sum: f64,
     /// g(PW)·λ(I) of the most recent pulse (0 before the first pulse), unitless.
@@ -389,6 +422,7 @@ impl Ding2007State {
             tau1_s: s.tau1_rest_s,
             km: s.km_rest,
             fitness: 1.0,
+            fitness_layer: [1.0; MAX_FITNESS_LAYERS],
             pulse_sum: 0.0,
             drive: 0.0,
             since_pulse_s: f64::INFINITY,
@@ -424,6 +458,29 @@ fn rhs(p: &Ding2007Spec, drive: f64, cn: f64, y: [f64; 5]) -> [f64; 5] {
         0.0
     };
     [df, da, dtau1, dkm, dmu]
+}
+
+/// φ_k = clamp(rK − k, 0, 1): the recruited fraction of layer k at recruitment r ∈ [0, 1].
+#[inline(always)]
+fn layer_fraction(r: f64, layers: usize, k: usize) -> f64 {
+    (r * layers as f64 - k as f64).clamp(0.0, 1.0)
+}
+
+/// Mean fitness of the units recruited at `drive` (g λ): Σφ_k μ_k / Σφ_k over the state's layers
+/// ([`Ding2007Spec::fitness_layers`]); `state.fitness` with one layer or no recruitment.
+pub fn recruited_fitness(params: &Ding2007Params, state: &Ding2007State, drive: f64) -> f64 {
+    let layers = params.spec.fitness_layers as usize;
+    if layers <= 1 {
+        return state.fitness;
+    }
+    let r = if drive < 1.0 { drive } else { 1.0 };
+    let (mut sum_phi, mut sum_phi_mu) = (0.0, 0.0);
+    for (k, mu) in state.fitness_layer[..layers].iter().enumerate() {
+        let phi = layer_fraction(r, layers, k);
+        sum_phi += phi;
+        sum_phi_mu += phi * mu;
+    }
+    if sum_phi > 0.0 { sum_phi_mu / sum_phi } else { state.fitness }
 }
 
 /// aⁿ for the fitness fatigue term: exact products for n = 1, 2 (the presets), `pow` otherwise.
@@ -551,6 +608,13 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         state.force_n *= k.e_tau1;
         if p.fitness_enabled {
             state.fitness = 1.0 - (1.0 - state.fitness) * k.e_rec;
+            if p.fitness_layers > 1 {
+                let layers = p.fitness_layers as usize;
+                for mu in &mut state.fitness_layer[..layers] {
+                    *mu = 1.0 - (1.0 - *mu) * k.e_rec;
+                }
+                state.fitness = state.fitness_layer[..layers].iter().sum::<f64>() / layers as f64;
+            }
         }
     } else if rested {
         let (a, tau1, km, drive) = (state.a_n_per_s, state.tau1_s, state.km, state.drive);
@@ -569,7 +633,15 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         // (Simpson's rule on a and aⁿ over the CN transient) the step is
         // μ1 = μ0 + h (c̄0 − c̄1 μ0)(1 − h c̄1/2), second order in h c̄1 ≈ 1e-5 (error ~1e-16),
         // instead of four RK4 stages of the coupled pair.
-        let mu1 = if p.fitness_enabled {
+        // μ of the recruited units at the step's start and end (A_eff's factor), with layers
+        let mut recruited: Option<(f64, f64)> = None;
+        let mu1 = if p.fitness_enabled && p.fitness_layers > 1 {
+            cold_path();
+            let r = if drive < 1.0 { drive } else { 1.0 };
+            let (mu_pool, rec0, rec1) = step_fitness_layers(p, k, &mut state.fitness_layer, r, x0.0, x_mid.0, x_end.0);
+            recruited = Some((rec0, rec1));
+            mu_pool
+        } else if p.fitness_enabled {
             let act_scale = if drive < 1.0 { drive } else { 1.0 };
             let n = p.fitness_activation_exponent;
             let act = act_scale * ((x0.0 + 4.0 * x_mid.0 + x_end.0) * (1.0 / 6.0));
@@ -587,8 +659,12 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         } else {
             mu0
         };
+        let (mf0, mf1) = match recruited {
+            Some(pair) => pair,
+            None => (mu0, mu1),
+        };
         // F by RK4 with μ linear over the step (its change per step is ≲ 1e-5 relative)
-        let (a0, a_mid, a1) = (a_d * mu0, a_d * (0.5 * (mu0 + mu1)), a_d * mu1);
+        let (a0, a_mid, a1) = (a_d * mf0, a_d * (0.5 * (mf0 + mf1)), a_d * mf1);
         let df = |(x, inv_d): (f64, f64), a_eff: f64, f: f64| a_eff * x - f * inv_d;
         let h2 = k.h_half;
         let k1f = df(x0, a0, f0);
@@ -620,6 +696,39 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
     state.t_s += h;
 }
 
+/// The layers' step of [`advance_with`]'s rested path: each μ_k by the same second-order step as
+/// the single μ, with activation φ_k x (Simpson means of x and xⁿ over the step). Returns (pool
+/// mean of the new μ_k, recruited mean at the start, recruited mean at the end).
+#[inline(never)] // off the study's default path (K = 1)
+fn step_fitness_layers(p: &Ding2007Spec, k: &AdvanceConsts, mu: &mut [f64; MAX_FITNESS_LAYERS], r: f64,
+                       x0: f64, x_mid: f64, x_end: f64) -> (f64, f64, f64) {
+    let layers = p.fitness_layers as usize;
+    let n = p.fitness_activation_exponent;
+    let x_mean = (x0 + 4.0 * x_mid + x_end) * (1.0 / 6.0);
+    let xn_mean = if n == 1.0 {
+        x_mean
+    } else {
+        (activation_power(x0, n) + 4.0 * activation_power(x_mid, n) + activation_power(x_end, n)) * (1.0 / 6.0)
+    };
+    let (mut sum_phi, mut sum0, mut sum1, mut pool) = (0.0, 0.0, 0.0, 0.0);
+    for (j, m) in mu[..layers].iter_mut().enumerate() {
+        let phi = layer_fraction(r, layers, j);
+        let act = phi * x_mean;
+        let act_n = activation_power(phi, n) * xn_mean;
+        let rec = (1.0 - act) * k.inv_t_rec;
+        let (c1, c0) = (rec + act_n * k.inv_t_fat, rec + act_n * (p.fitness_min * k.inv_t_fat));
+        let m0 = *m;
+        let m1 = m0 + k.h * (c0 - c1 * m0) * (1.0 - k.h_half * c1);
+        *m = m1;
+        sum_phi += phi;
+        sum0 += phi * m0;
+        sum1 += phi * m1;
+        pool += m1;
+    }
+    let pool = pool / layers as f64;
+    if sum_phi > 0.0 { (pool, sum0 / sum_phi, sum1 / sum_phi) } else { (pool, pool, pool) }
+}
+
 /// One control-loop step with precomputed decay factors: deliver `pulse` (if any), then
 /// [`advance_with`] (the fixed-rate form of [`step`]).
 #[inline]
@@ -640,8 +749,9 @@ pub fn step_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Advance
 pub fn frozen_train_peak_n(params: &Ding2007Params, state: &Ding2007State, k: &AdvanceConsts, pulse: Pulse,
                            period: u64, n: u64, from: u64) -> f64 {
     let p = &params.spec;
-    let (a, tau1, km, mu) = (state.a_n_per_s, state.tau1_s, state.km, state.fitness);
+    let (a, tau1, km) = (state.a_n_per_s, state.tau1_s, state.km);
     let drive = params.pw_factor(pulse.width_s) * params.current_factor(pulse.current_amp);
+    let mu = recruited_fitness(params, state, drive);
     let a_eff = if a > 0.0 { a * drive * mu } else { 0.0 };
     let inv_tau1 = 1.0 / tau1;
     let xd = |cn: f64| occupancy_and_rate(cn, km, tau1, p.tau2_s, inv_tau1);
@@ -992,6 +1102,140 @@ mod tests {
             }
         }
         panic!("the muscle never reached the decay mode");
+    }
+
+    /// Independent reference of the layered fitness model: classical RK4 on (F, μ_0 … μ_{K−1})
+    /// with CN exact, the equations written out from [`Ding2007Spec::fitness_layers`]'s doc.
+    fn rk4_layered_reference(p: &Ding2007Params, b: &mut Ding2007State, h: f64) {
+        let sp = p.spec();
+        let kl = sp.fitness_layers as usize;
+        let (cn0, s0) = (b.cn, b.pulse_sum);
+        let tc = sp.tau_c_s;
+        let cn_at = |t: f64| (cn0 + s0 * t / tc) * libm::exp(-t / tc);
+        let r = b.drive.min(1.0);
+        let phi: Vec<f64> = (0..kl).map(|k| (r * kl as f64 - k as f64).clamp(0.0, 1.0)).collect();
+        let n = sp.fitness_activation_exponent;
+        let rhs = |cn: f64, y: &[f64]| -> Vec<f64> {
+            let x = if cn > 0.0 { cn / (sp.km_rest + cn) } else { 0.0 };
+            let sum_phi: f64 = phi.iter().sum();
+            let mu_rec = if sum_phi > 0.0 { phi.iter().zip(&y[1..]).map(|(f, m)| f * m).sum::<f64>() / sum_phi } else { 1.0 };
+            let mut d = vec![sp.a_rest_n_per_s * b.drive * mu_rec * x - y[0] / (sp.tau1_rest_s + sp.tau2_s * x)];
+            for (f, m) in phi.iter().zip(&y[1..]) {
+                let a = f * x;
+                d.push((sp.fitness_min - m) * a.powf(n) / sp.fitness_t_fat_s + (1.0 - m) * (1.0 - a) / sp.fitness_t_rec_s);
+            }
+            d
+        };
+        let y: Vec<f64> = core::iter::once(b.force_n).chain(b.fitness_layer[..kl].iter().copied()).collect();
+        let add = |y: &[f64], c: f64, k: &[f64]| -> Vec<f64> { y.iter().zip(k).map(|(a, b)| a + c * b).collect() };
+        let k1 = rhs(cn_at(0.0), &y);
+        let k2 = rhs(cn_at(0.5 * h), &add(&y, 0.5 * h, &k1));
+        let k3 = rhs(cn_at(0.5 * h), &add(&y, 0.5 * h, &k2));
+        let k4 = rhs(cn_at(h), &add(&y, h, &k3));
+        for i in 0..=kl {
+            let v = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            if i == 0 { b.force_n = v.max(0.0) } else { b.fitness_layer[i - 1] = v }
+        }
+        b.fitness = b.fitness_layer[..kl].iter().sum::<f64>() / kl as f64;
+        b.cn = cn_at(h);
+        b.pulse_sum = s0 * libm::exp(-h / tc);
+        b.since_pulse_s += h;
+        b.t_s += h;
+    }
+
+    #[test]
+    fn fitness_layers_agree_with_an_independent_rk4() {
+        // K = 4, PW 300 µs at the reference amplitude: r = g(300 µs) ≈ 0.58, so layers 0 and 1 are
+        // recruited fully, layer 2 to ≈ 0.32 and layer 3 not at all
+        for n in [1.0, 2.0] {
+            let spec = Ding2007Spec { fitness_enabled: true, fatigue_rate_scale: 0.0, fitness_activation_exponent: n,
+                                      fitness_layers: 4, ..Ding2007Spec::biceps() };
+            let p = Ding2007Params::new(spec).unwrap();
+            let k = AdvanceConsts::new(&p, 1e-3);
+            let pulse = Pulse::at_reference(&p, 300e-6).unwrap();
+            let (mut a, mut r) = (Ding2007State::rest(&p), Ding2007State::rest(&p));
+            let (mut err_f, mut err_mu) = (0.0f64, 0.0f64);
+            for i in 0..4000 {
+                let pl = if i % 25 == 0 && i < 3000 { Some(pulse) } else { None };
+                step_with(&p, &mut a, &k, pl);
+                if let Some(pl) = pl {
+                    apply_pulse(&p, &mut r, pl);
+                }
+                for _ in 0..100 {
+                    rk4_layered_reference(&p, &mut r, 1e-5);
+                }
+                err_f = err_f.max((a.force_n - r.force_n).abs() / r.force_n.abs().max(1.0));
+                for j in 0..4 {
+                    err_mu = err_mu.max((a.fitness_layer[j] - r.fitness_layer[j]).abs());
+                }
+            }
+            let m = a.fitness_layer;
+            eprintln!("n = {n}: layers {m:?}, max |ΔF|/F {err_f:.2e}, max |Δμ_k| {err_mu:.2e}");
+            // the single-pool fast path's own 1-ms error is 1.11e-3 in F (see above)
+            assert!(err_f < 2e-3, "F: {err_f:e}");
+            assert!(err_mu < 1e-7, "μ_k: {err_mu:e}");
+            // fully recruited layers share their equations, the unrecruited one never fatigues
+            assert_eq!(m[0].to_bits(), m[1].to_bits());
+            assert!(m[0] < m[2] && m[2] < 1.0, "{m:?}");
+            assert_eq!(m[3], 1.0);
+            assert!(m[0] < 0.99, "3 s of stimulation must fatigue the recruited layers: {m:?}");
+            assert!((a.fitness - m[..4].iter().sum::<f64>() / 4.0).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn fully_recruited_layers_are_the_single_pool() {
+        // r = min(gλ, 1) = 1 recruits every layer fully: each μ_k then obeys the single-pool
+        // equation (activation x), so K = 4 must reproduce K = 1
+        let one = Ding2007Spec { fitness_enabled: true, fatigue_rate_scale: 0.0, ..Ding2007Spec::biceps() };
+        let p1 = Ding2007Params::new(one).unwrap();
+        let p4 = Ding2007Params::new(Ding2007Spec { fitness_layers: 4, ..one }).unwrap();
+        let pulse = Pulse::new(500e-6, 0.5).unwrap();
+        assert!(p1.pw_factor(500e-6) * p1.current_factor(0.5) >= 1.0, "the test needs r = 1");
+        let k = AdvanceConsts::new(&p1, 1e-3);
+        let (mut a, mut b) = (Ding2007State::rest(&p1), Ding2007State::rest(&p4));
+        for i in 0..3000 {
+            let pl = if i % 25 == 0 && i < 2000 { Some(pulse) } else { None };
+            step_with(&p1, &mut a, &k, pl);
+            step_with(&p4, &mut b, &k, pl);
+            assert!((a.force_n - b.force_n).abs() <= 1e-12 * a.force_n.max(1.0), "{i}: {} vs {}", a.force_n, b.force_n);
+            assert!((a.fitness - b.fitness).abs() <= 1e-14, "{i}: {} vs {}", a.fitness, b.fitness);
+        }
+        assert!(a.fitness < 0.98);
+    }
+
+    #[test]
+    fn recruited_fitness_is_the_recruited_layers_mean() {
+        let spec = Ding2007Spec { fitness_enabled: true, fatigue_rate_scale: 0.0, fitness_layers: 4, ..Ding2007Spec::biceps() };
+        let p = Ding2007Params::new(spec).unwrap();
+        let mut st = Ding2007State::rest(&p);
+        st.fitness_layer[..4].copy_from_slice(&[0.5, 0.7, 0.9, 1.0]);
+        // rK = 1.5: φ = (1, 0.5, 0, 0)
+        assert!((recruited_fitness(&p, &st, 0.375) - (0.5 + 0.5 * 0.7) / 1.5).abs() < 1e-15);
+        // r ≥ 1: all four
+        assert!((recruited_fitness(&p, &st, 1.3) - 0.775).abs() < 1e-15);
+        // no recruitment: the pool value
+        st.fitness = 0.775;
+        assert_eq!(recruited_fitness(&p, &st, 0.0), 0.775);
+        // the frozen train's peak scales with it (F is linear in A_eff)
+        let k = AdvanceConsts::new(&p, 1e-3);
+        let pulse = Pulse::at_reference(&p, 300e-6).unwrap();
+        let rested = Ding2007State::rest(&p);
+        let ratio = frozen_train_peak_n(&p, &st, &k, pulse, 25, 1000, 0) / frozen_train_peak_n(&p, &rested, &k, pulse, 25, 1000, 0);
+        let r = p.pw_factor(300e-6) * p.current_factor(p.spec().current_ref_amp);
+        assert!((ratio - recruited_fitness(&p, &st, r)).abs() < 1e-12, "{ratio}");
+    }
+
+    #[test]
+    fn fitness_layers_are_validated() {
+        let base = Ding2007Spec { fitness_enabled: true, fatigue_rate_scale: 0.0, ..Ding2007Spec::biceps() };
+        for bad in [0u32, 9] {
+            let e = Ding2007Params::new(Ding2007Spec { fitness_layers: bad, ..base }).unwrap_err();
+            assert_eq!(e.field, "fitness_layers");
+        }
+        let e = Ding2007Params::new(Ding2007Spec { fitness_layers: 2, fatigue_rate_scale: 1.0, ..base }).unwrap_err();
+        assert_eq!(e.field, "fitness_layers");
+        assert!(Ding2007Params::new(Ding2007Spec { fitness_layers: 8, ..base }).is_ok());
     }
 
     #[test]

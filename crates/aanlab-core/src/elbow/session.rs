@@ -291,6 +291,17 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   `ElbowControllerParams::default`). The Hybrid/FES ratio is therefore a consequence of the
 ///   chosen exponent, not an independent prediction.
 ///   `aanlab elbow cohorts --seeds 0-7 --out DIR` writes the per-seed table.
+/// - One fitness for the whole muscle (`fitness_layers = 1`). Recruitment layers (K > 1: only the
+///   motor units a PW recruits fatigue, the spatially fixed recruitment of surface FES) were
+///   measured over seeds 0–7 (study config key `muscle_fitness_layers`): K = 8 with RV98's linear
+///   term (n = 1) and T_fat = 80 s gives FES-only fatigue 21.2 % and onset rep 7.0 (thesis 22.37 %,
+///   5.5; one pool: 21.1 %, 14.0), but Hybrid 11.2 % and onset 11.4 (thesis 6.89 %, 14.5; one
+///   pool: 6.2 %, 18.3): the reduction of the means falls to 48 % (thesis 69 %, one pool 72 %).
+///   K = 4 gives the same within 0.5 points; n = 2 with T_fat = 60 s: 20.3 / 10.6 %, onsets
+///   6.9 / 11.3. The Hybrid's PW is close to the FES-only one (seed 0, subject 6, 90° flexions:
+///   mean 168 against 192 µs), so it recruits and fatigues nearly the same units. Layers explain the
+///   thesis' early FES onset, one pool with n = 2 its fatigue contrast; neither gives both, and the
+///   study keeps the contrast, the thesis' headline result.
 /// - With these, in the default study (seed 0), the calibration (≈ 25 s of stimulation in 2 min,
 ///   τ_pre at its end) costs ≈ 9 % of the rested isometric capacity at 90° and the FES trial ≈ 9 %
 ///   more (the report's model-truth rows): E-Eq 3.2, which starts at τ_pre, sees only the trial's
