@@ -289,15 +289,14 @@ def test_gain_fes_floor_reaches_the_controller():
 
 
 def test_fitness_layers_reach_the_muscle_and_are_validated():
-    # recruitment layers (Ding2007Spec::fitness_layers): with K = 4 only the units a PW recruits
-    # fatigue, so the recruited ones fatigue faster than a single pool and the FES torque of the
-    # same flexions falls sooner; the pool-mean fitness at the end is higher (unrecruited layers)
-    one = run_session(0, "fes", 4, record_ticks=False, run_calibration=False, post_test=False,
-                      fes_curve_abc=[0.107, 0.0168, 0.0148])
-    four = run_session(0, "fes", 4, record_ticks=False, run_calibration=False, post_test=False,
-                       fes_curve_abc=[0.107, 0.0168, 0.0148], fitness_layers=4)
-    assert one.summary != four.summary
+    # recruitment layers (Ding2007Spec::fitness_layers; the study muscle has 8): with one layer
+    # the whole muscle shares one fitness, so the same flexions fatigue it differently
+    kw = dict(record_ticks=False, run_calibration=False, post_test=False, fes_curve_abc=[0.107, 0.0168, 0.0148])
+    eight = run_session(0, "fes", 4, **kw)
+    one = run_session(0, "fes", 4, fitness_layers=1, **kw)
+    assert eight.summary != one.summary
     for extra, msg in [({"fitness_layers": 0}, r"^fitness_layers: expected an integer in \[1, 8\], got 0$"),
-                       ({"fitness_layers": 2, "muscle": "biceps"}, r"^fitness_layers: expected 1 unless fatigue_rate_scale = 0")]:
+                       ({"fitness_layers": 2, "muscle": "biceps"}, r"^fitness_layers: expected 1 unless fatigue_rate_scale = 0"),
+                       ({"fatigue_rate_scale": 1.0}, r"^fitness_layers: expected 1 unless fatigue_rate_scale = 0")]:
         with pytest.raises(ValueError, match=msg):
             run_session(0, "fes", 1, record_ticks=False, **extra)

@@ -104,14 +104,13 @@ def headline_measures(tables: Mapping[str, pd.DataFrame], n_reps: int) -> dict[s
         x = fat.loc[fat.condition == cond, "onset_rep"]
         return float(censored_onsets(x, n_reps).mean()) if len(x) else _NAN
 
-    fes_fat = fat.loc[fat.condition == "fes", "fatigue_pct"]
-    red_fat = M.per_subject_reduction_pct(fat, "fatigue_pct", "hybrid", "fes")
+    red_fat = M.per_subject_fatigue_reduction_pct(fat)
     red_work = M.per_subject_reduction_pct(work, "work_j_per_kg", "hybrid", "exo")
     rates = M.intention_rates(M.confusion_matrix(it["requested_deg"], it["triggered_deg"])) if len(it) else {}
     return {
         "fatigue_fes_pct": cond_mean(fat, "fes", "fatigue_pct"),
         "fatigue_hybrid_pct": cond_mean(fat, "hybrid", "fatigue_pct"),
-        "fatigue_reduction_pct": float(red_fat.mean()) if len(red_fat) and (fes_fat > 0).all() else _NAN,
+        "fatigue_reduction_pct": float(red_fat.mean()) if red_fat is not None and len(red_fat) else _NAN,
         "fatigue_reduction_of_means_pct": 100.0 * (1.0 - cond_mean(fat, "hybrid", "fatigue_pct") / cond_mean(fat, "fes", "fatigue_pct")),
         "onset_fes_rep": onset("fes"),
         "onset_hybrid_rep": onset("hybrid"),

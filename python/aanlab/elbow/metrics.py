@@ -30,7 +30,7 @@ Intention (E-Sec 3.2.4)
 """
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from typing import Iterable, Optional, Sequence
 
 import numpy as np
 import pandas as pd
@@ -212,3 +212,11 @@ def per_subject_reduction_pct(table: pd.DataFrame, column: str, reduced: str, ba
     b = table[table.condition == baseline].set_index("subject")[column]
     j = pd.concat({"a": a, "b": b}, axis=1).dropna()
     return 100.0 * (1.0 - j["a"] / j["b"])
+
+
+def per_subject_fatigue_reduction_pct(fatigue: pd.DataFrame) -> Optional[pd.Series]:
+    """Per-subject fatigue reduction Hybrid vs FES (E-Sec 4.2) of a ``fatigue.csv`` table, or None
+    when some subject's FES-only fatigue is not positive (the ratio then means nothing)."""
+    if not (fatigue.loc[fatigue.condition == "fes", "fatigue_pct"] > 0).all():
+        return None
+    return per_subject_reduction_pct(fatigue, "fatigue_pct", "hybrid", "fes")

@@ -298,8 +298,8 @@ def write_report(res: "ElbowStudyResult", out: Path) -> Path:
              f"{_fmt(*mean_se(censored_onsets(ff.onset_rep, cfg.n_reps)))} | {tv:.2f}, {_p(pv)} | "
              f"{th['hybrid'][0]} ± {th['hybrid'][1]} | {th['fes'][0]} ± {th['fes'][1]} | {th['t']}, {th['p']} |")
     if len(fh) and len(ff):
-        red = M.per_subject_reduction_pct(f, "fatigue_pct", "hybrid", "fes")
-        red_txt = (f"{_fmt(*mean_se(red), 1)} %" if (ff.fatigue_pct > 0).all()
+        red = M.per_subject_fatigue_reduction_pct(f)
+        red_txt = (f"{_fmt(*mean_se(red), 1)} %" if red is not None
                    else "not meaningful here (the simulated FES fatigue is not positive for every subject)")
         L.append(f"\nPer-subject fatigue reduction Hybrid vs FES: {red_txt} "
                  f"(thesis {THESIS['fatigue_pct']['reduction_pct'][0]} ± {THESIS['fatigue_pct']['reduction_pct'][1]} %). "
@@ -351,7 +351,7 @@ DIFFERENCES = """\
   spasticity, no voluntary interference, no day-to-day change), whereas real FES is notoriously
   variable (E-Sec 5.1.1 and E-Fig 5.1: "sometimes overshooting and sometimes being incapable").
   The ordering Exo < FES in RMSE holds; Hybrid < FES holds only on some cohorts (mean of the
-  studies of seeds 0–3: hybrid 10.3°, FES 11.1°; thesis 10.1° and 15.1°).
+  studies of seeds 0–7: hybrid 10.6°, FES 11.2°; thesis 10.1° and 15.1°).
 - **Hybrid start-up lag.** When a flexion starts, the exosuit's share drops to 1 − GainFES = 20 %
   at once while the stimulated force builds up over 0.1-0.3 s (Ding's τc, τ1), so the arm first
   sags (trajectories.png); this is most of the hybrid's RMSE.
@@ -363,15 +363,20 @@ DIFFERENCES = """\
   Riener–Veltink 1998 fitness state instead (D03 rates off; `study_muscle_spec` in the core) with
   a slow recovery, T_rec = 600 s (within the cited range: D03's 127 s for FES-fatigued quadriceps
   up to 1/R ≈ 595 s for the upper limb in Frey-Law et al. 2012, J Biomech 45:1803; the thesis' ≥ 2 h
-  rest between conditions), RV98's own T_fat = 30 s, and a fatigue term that grows with the
-  square of the activation, (μmin − μ) a²/T_fat (*chosen*; RV98 is linear): fatigue grows more
-  than linearly with intensity, as muscle's intensity–endurance curves do (Rohmert 1960; Frey-Law &
-  Avin 2010, Ergonomics 53:109). With the linear term no single T_fat matches both thesis indexes
-  (T_fat = 70 s: FES-only 22.4 % but Hybrid 12.4 %, thesis 22.37 / 6.89 %). With the square and
-  T_fat = 30 s the mean over the studies of seeds 0–3 is 22.6 % FES-only and 6.1 % Hybrid, so the
-  Hybrid/FES ratio follows from the chosen exponent; it is not an independent prediction. A single
-  seed's cohort lands anywhere between about 9 % and 31 % FES-only (seeds 0–7;
-  `aanlab elbow cohorts --seeds 0-7` writes the per-seed table). The Hybrid's lower fatigue and later
+  rest between conditions) and RV98's own T_fat = 30 s, with two additions. (1) *Recruitment
+  layers*: surface FES recruits a spatially fixed set of motor units, more as the PW grows, and
+  only those fatigue (Maffiuletti 2010, Eur J Appl Physiol 110:223; Bickel et al. 2011, Eur J
+  Appl Physiol 111:2399); the muscle's fitness is kept for 4 layers of the recruitment range, and
+  the 500-µs test of E-Eq 3.2 reaches deeper, fresher units than the flexions use. (2) A
+  recruited unit fatigues with its own activation times the muscle's relative intensity
+  (*chosen*; RV98 is linear): fatigue grows more than linearly with intensity, as muscle's
+  intensity–endurance curves do (Rohmert 1960; Frey-Law & Avin 2010, Ergonomics 53:109). Nothing
+  is fitted to the thesis beyond choosing these two mechanisms. Means over the studies of seeds
+  0–7 (`aanlab elbow cohorts --seeds 0-7`): fatigue 24.9 % FES-only and 7.3 % Hybrid (thesis
+  22.37 / 6.89 %), onset rep 5.6 and 10.9 (5.5 / 14.5). Each addition alone reproduces half of
+  it: without layers the contrast stays (21.1 / 6.2 %) but the FES-only onset comes at rep 14;
+  layers with the linear term give the onset (7.0) but a Hybrid fatigue of 11.2 %. A single seed's
+  cohort lands anywhere between about 14 % and 36 % FES-only. The Hybrid's lower fatigue and later
   onset come from the controller (80 % initial share, GainFES falling after each Compensation)
   acting on that muscle.
 - **Fatigue estimate k (E-Eq 2.10–2.11)** needs a quasi-static arm, for which the thesis gives no
@@ -379,27 +384,22 @@ DIFFERENCES = """\
   accepts a window when its *mean* velocity and acceleration are small (the bias of the average
   is then bounded, however the arm wobbles inside the window). A stalled simulated arm wobbles on
   its tone, so the earlier test on instantaneous values measured k in only 30 % of the FES-only
-  Compensations (seeds 0–3) and left GainFES at 0.8 in the default study; the window test
-  measures 65 %. The rest end without k after the 2-s limit: the arm swings ±5° around its stall
+  Compensations (seeds 0–3, one-pool muscle) and left GainFES at 0.8 in the default study; the
+  window test measured 65 %. The rest end without k after the 2-s limit: the arm swings ±5° around its stall
   angle (a lightly damped pendulum under constant FES torque), where the thesis' real arm, with
   the stimulated muscle's own damping, presumably settled.
-- **Fatigue onset** (first Compensation) comes later than in the thesis for FES alone (mean of
-  seeds 0–7: rep 14 against 5.5) and about as late for the Hybrid (18 against 14.5). In the
-  simulation the open-loop FES starts with a margin: over the last 0.5 s of the first flexions the
-  delivered FES torque is 2–9 % above τ_ref^FES (seed 0, five of six subjects), because the
-  calibrated curve is conservative above ≈ 220 µs, where the calibration's kinematic torque
-  estimate saturates near m g l_c (see "Torque from the Dynamic Arm Module" below); fatigue must
-  first use up that margin. The real subjects' FES was also far less repeatable (E-Fig 5.1), so
-  their first shortfall came sooner. The simulated onset is a
-  consequence of the muscle model's gradual fatigue, not fitted. A random train-to-train scatter of
-  the FES torque (study config key `fes_train_cv`, off here) with a CV of 8 % brings the onsets to
-  the thesis' (FES 6.0, Hybrid 10.2 over seeds 0–7) but gives each 500-µs test train of E-Eq 3.2
-  its own factor, which drowns the fatigue contrast (Hybrid 9.7 % against FES 18.5 %); the thesis
-  has both, so it is not random scatter alone. Recruitment layers of the muscle's fitness (study
-  config key `muscle_fitness_layers`, off here: surface FES recruits a spatially fixed set of motor
-  units and only those fatigue) bring the FES-only onset to rep 7.0 at the same FES-only fatigue
-  (21.2 %, K = 8, T_fat = 80 s, seeds 0–7), but the Hybrid, whose PW is close to the FES-only one,
-  then fatigues 11.2 % (onset 11.4); see `study_muscle_spec` in session.rs for the variants.
+- **Fatigue onset** (first Compensation). The open-loop FES starts with a margin: over the last
+  0.5 s of the first flexions the delivered FES torque was 2–9 % above τ_ref^FES (seed 0, five of
+  six subjects, measured with the one-pool muscle), because the calibrated curve is conservative
+  above ≈ 220 µs, where the calibration's kinematic torque estimate saturates near m g l_c (see
+  "Torque from the Dynamic Arm Module" below). With one fitness for the whole muscle, fatigue of
+  the size of the 500-µs index used that margin up only after a dozen flexions (FES-only onset rep
+  14 over seeds 0–7, thesis 5.5); the units a flexion recruits fatigue faster than the index,
+  which also counts deeper, fresher units, shows, and with recruitment layers the simulated onset
+  comes at rep 5.6. The Hybrid's onset (10.9) is earlier than the thesis' 14.5 ± 3.2 but within
+  the cohorts' spread (1.8–20.3). A random train-to-train scatter of the FES torque (study config
+  key `fes_train_cv`, off here) was the other candidate; with the one-pool muscle a CV of 8 %
+  brought the onsets near the thesis' but drowned the fatigue contrast (see `STUDY_FES_TRAIN_CV`).
 - **τ_pre comes from the calibration** (E-Sec 3.2.2), whose 500-µs level is its last: the sweep
   (≈ 25 s of stimulation in 2 min) already costs part of the rested isometric capacity (compare
   the two model-truth rows above: rested → trial end against trial start → end), and E-Eq 3.2,

@@ -68,10 +68,10 @@
 //! - Optional recruitment layers of μ (`fitness_layers` = K, default 1): surface FES recruits a
 //!   spatially fixed set of motor units, more of them as the charge grows, so only the recruited
 //!   units fatigue. The pool r ∈ [0, 1] is cut into K layers with their own μ_k; at r = min(gλ, 1)
-//!   layer k is recruited to φ_k = clamp(rK − k, 0, 1) and obeys the μ equation above with
-//!   a_k = φ_k CN/(Km + CN), and A_eff uses Σφ_k μ_k / Σφ_k. K = 1 is the equation above exactly.
+//!   layer k is recruited to φ_k = clamp(rK − k, 0, 1) and obeys the μ equation above with the
+//!   fatigue term φ_k r^(n−1) xⁿ and recovery factor 1 − φ_k x (x = CN/(Km + CN)), and A_eff uses
+//!   Σφ_k μ_k / Σφ_k. K = 1 is the equation above.
 use crate::elementary;
-use crate::math::cold_path;
 use crate::error::{in_range, non_negative, positive, ParamError};
 
 /// All parameters of the muscle model, SI units, plain data. Validate with [`Ding2007Params::new`].
@@ -134,9 +134,13 @@ pub struct Ding2007Spec {
     /// Physiol 111:2399) — so only the recruited units fatigue, and a higher PW reaches fresh
     /// ones (which is what the thesis' PW offset, E-Eq 2.8, exploits). With K > 1 the recruitable
     /// pool r ∈ [0, 1] is cut into K equal layers, each with its own μ_k; at recruitment
-    /// r = min(gλ, 1) layer k is recruited to the fraction φ_k = clamp(rK − k, 0, 1), fatigues with
-    /// activation a_k = φ_k x, and A_eff uses the recruited units' mean fitness Σφ_k μ_k / Σφ_k.
-    /// Requires the Ding 2003 rates off (`fatigue_rate_scale = 0`).
+    /// r = min(gλ, 1) layer k is recruited to the fraction φ_k = clamp(rK − k, 0, 1) and
+    /// dμ_k/dt = (μmin − μ_k) φ_k r^(n−1) xⁿ/Tfat + (1 − μ_k)(1 − φ_k x)/Trec (x = CN/(Km + CN)):
+    /// a recruited unit fatigues with its own activation x times the whole muscle's relative
+    /// intensity (r x)^(n−1) (the intensity–endurance relation of `fitness_activation_exponent`),
+    /// so the pool's mean fatigue rate is RV98's (r x)ⁿ and K = 1 is the single-pool equation.
+    /// A_eff uses the recruited units' mean fitness Σφ_k μ_k / Σφ_k. Requires the Ding 2003 rates
+    /// off (`fatigue_rate_scale = 0`).
     pub fitness_layers: u32,
 }
 
@@ -408,6 +412,9 @@ pub struct Ding2007State {
     /// continuous across steps (a pulse changes S, not CN), so a step's end value is the next
     /// step's start value; keyed by CN's bits, a pure function of CN, never stale.
     rested_occupancy: (f64, f64, f64),
+    /// Memo of the layers' recruitment split for r = min(gλ, 1), keyed by r's bits (r changes
+    /// only with a pulse).
+    layer_split: LayerSplit,
 }
 
 impl Ding2007State {
@@ -427,6 +434,7 @@ impl Ding2007State {
             drive: 0.0,
             since_pulse_s: f64::INFINITY,
             rested_occupancy: (-1.0, 0.0, 0.0), // CN ≥ 0: no match
+            layer_split: LayerSplit::NONE,
         }
     }
 }
@@ -636,9 +644,12 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         // μ of the recruited units at the step's start and end (A_eff's factor), with layers
         let mut recruited: Option<(f64, f64)> = None;
         let mu1 = if p.fitness_enabled && p.fitness_layers > 1 {
-            cold_path();
             let r = if drive < 1.0 { drive } else { 1.0 };
-            let (mu_pool, rec0, rec1) = step_fitness_layers(p, k, &mut state.fitness_layer, r, x0.0, x_mid.0, x_end.0);
+            if state.layer_split.r_bits != r.to_bits() {
+                state.layer_split = LayerSplit::new(r, p.fitness_layers as usize);
+            }
+            let (mu_pool, rec0, rec1) =
+                step_fitness_layers(p, k, &mut state.fitness_layer, state.layer_split, r, x0.0, x_mid.0, x_end.0);
             recruited = Some((rec0, rec1));
             mu_pool
         } else if p.fitness_enabled {
@@ -697,11 +708,13 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
 }
 
 /// The layers' step of [`advance_with`]'s rested path: each μ_k by the same second-order step as
-/// the single μ, with activation φ_k x (Simpson means of x and xⁿ over the step). Returns (pool
-/// mean of the new μ_k, recruited mean at the start, recruited mean at the end).
-#[inline(never)] // off the study's default path (K = 1)
-fn step_fitness_layers(p: &Ding2007Spec, k: &AdvanceConsts, mu: &mut [f64; MAX_FITNESS_LAYERS], r: f64,
-                       x0: f64, x_mid: f64, x_end: f64) -> (f64, f64, f64) {
+/// the single μ, with fatigue term φ_k r^(n−1) xⁿ and recovery factor 1 − φ_k x (Simpson means of
+/// x and xⁿ over the step). Returns (pool mean of the new μ_k, recruited mean at the start,
+/// recruited mean at the end).
+#[inline(always)] // the study muscle's per-tick step: a call cost ≈ 40 instructions
+#[allow(clippy::too_many_arguments)]
+fn step_fitness_layers(p: &Ding2007Spec, k: &AdvanceConsts, mu: &mut [f64; MAX_FITNESS_LAYERS],
+                       split: LayerSplit, r: f64, x0: f64, x_mid: f64, x_end: f64) -> (f64, f64, f64) {
     let layers = p.fitness_layers as usize;
     let n = p.fitness_activation_exponent;
     let x_mean = (x0 + 4.0 * x_mid + x_end) * (1.0 / 6.0);
@@ -710,23 +723,80 @@ fn step_fitness_layers(p: &Ding2007Spec, k: &AdvanceConsts, mu: &mut [f64; MAX_F
     } else {
         (activation_power(x0, n) + 4.0 * activation_power(x_mid, n) + activation_power(x_end, n)) * (1.0 / 6.0)
     };
-    let (mut sum_phi, mut sum0, mut sum1, mut pool) = (0.0, 0.0, 0.0, 0.0);
-    for (j, m) in mu[..layers].iter_mut().enumerate() {
-        let phi = layer_fraction(r, layers, j);
+    // the whole muscle's intensity factor (r x)^(n−1): r^(n−1) here, x^(n−1) inside xn_mean
+    let r_pow = activation_power(r, n - 1.0);
+    // μ1 = μ0 + h (c0 − c1 μ0)(1 − h c1/2) = α + β μ0 for a layer recruited to φ: the layers
+    // recruited fully share (α, β), so do the unrecruited ones; at most one is recruited in part
+    let coef = |phi: f64| {
         let act = phi * x_mean;
-        let act_n = activation_power(phi, n) * xn_mean;
+        let act_n = phi * r_pow * xn_mean;
         let rec = (1.0 - act) * k.inv_t_rec;
         let (c1, c0) = (rec + act_n * k.inv_t_fat, rec + act_n * (p.fitness_min * k.inv_t_fat));
+        let g = k.h * (1.0 - k.h_half * c1);
+        (c0 * g, 1.0 - c1 * g)
+    };
+    let LayerSplit { n_full, frac, inv_rk, inv_layers, .. } = split;
+    let (full_a, full_b) = coef(1.0);
+    let (mut sum0, mut sum1, mut pool) = (0.0, 0.0, 0.0);
+    for m in &mut mu[..n_full] {
         let m0 = *m;
-        let m1 = m0 + k.h * (c0 - c1 * m0) * (1.0 - k.h_half * c1);
+        let m1 = full_a + full_b * m0;
         *m = m1;
-        sum_phi += phi;
-        sum0 += phi * m0;
-        sum1 += phi * m1;
-        pool += m1;
+        sum0 += m0;
+        sum1 += m1;
     }
-    let pool = pool / layers as f64;
-    if sum_phi > 0.0 { (pool, sum0 / sum_phi, sum1 / sum_phi) } else { (pool, pool, pool) }
+    pool += sum1;
+    if n_full < layers {
+        let (part_a, part_b) = coef(frac);
+        let m0 = mu[n_full];
+        let m1 = part_a + part_b * m0;
+        mu[n_full] = m1;
+        sum0 += frac * m0;
+        sum1 += frac * m1;
+        pool += m1;
+        // unrecruited: c0 = c1 = 1/T_rec, so α + β = 1 and μ1 = 1 − β (1 − μ0)
+        let (_, none_b) = coef(0.0);
+        for m in &mut mu[n_full + 1..layers] {
+            let m1 = 1.0 - none_b * (1.0 - *m);
+            *m = m1;
+            pool += m1;
+        }
+    }
+    let pool = pool * inv_layers;
+    if inv_rk > 0.0 { (pool, sum0 * inv_rk, sum1 * inv_rk) } else { (pool, pool, pool) }
+}
+
+/// The recruitment split of K layers at r ∈ [0, 1]: layers below ⌊rK⌋ are recruited fully, layer
+/// ⌊rK⌋ to rK − ⌊rK⌋, those above not at all; Σφ_k = rK.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LayerSplit {
+    /// r's bits (the memo key).
+    r_bits: u64,
+    /// ⌊rK⌋, at most K.
+    n_full: usize,
+    /// rK − ⌊rK⌋ (0 when all K are recruited).
+    frac: f64,
+    /// 1/(rK), or 0 for r = 0.
+    inv_rk: f64,
+    /// 1/K.
+    inv_layers: f64,
+}
+
+impl LayerSplit {
+    /// Matches no r (a NaN's bits).
+    const NONE: Self = Self { r_bits: u64::MAX, n_full: 0, frac: 0.0, inv_rk: 0.0, inv_layers: 1.0 };
+
+    fn new(r: f64, layers: usize) -> Self {
+        let rk = r * layers as f64;
+        let n_full = (rk as usize).min(layers); // r ≥ 0 (a NaN casts to 0)
+        Self {
+            r_bits: r.to_bits(),
+            n_full,
+            frac: if n_full < layers { rk - n_full as f64 } else { 0.0 },
+            inv_rk: if rk > 0.0 { 1.0 / rk } else { 0.0 },
+            inv_layers: 1.0 / layers as f64,
+        }
+    }
 }
 
 /// One control-loop step with precomputed decay factors: deliver `pulse` (if any), then
@@ -1122,7 +1192,9 @@ mod tests {
             let mut d = vec![sp.a_rest_n_per_s * b.drive * mu_rec * x - y[0] / (sp.tau1_rest_s + sp.tau2_s * x)];
             for (f, m) in phi.iter().zip(&y[1..]) {
                 let a = f * x;
-                d.push((sp.fitness_min - m) * a.powf(n) / sp.fitness_t_fat_s + (1.0 - m) * (1.0 - a) / sp.fitness_t_rec_s);
+                // fatigue: φ_k r^(n−1) xⁿ (the pool's (r x)ⁿ shared over the recruited units)
+                let fat = f * r.powf(n - 1.0) * x.powf(n);
+                d.push((sp.fitness_min - m) * fat / sp.fitness_t_fat_s + (1.0 - m) * (1.0 - a) / sp.fitness_t_rec_s);
             }
             d
         };
@@ -1198,8 +1270,9 @@ mod tests {
             let pl = if i % 25 == 0 && i < 2000 { Some(pulse) } else { None };
             step_with(&p1, &mut a, &k, pl);
             step_with(&p4, &mut b, &k, pl);
-            assert!((a.force_n - b.force_n).abs() <= 1e-12 * a.force_n.max(1.0), "{i}: {} vs {}", a.force_n, b.force_n);
-            assert!((a.fitness - b.fitness).abs() <= 1e-14, "{i}: {} vs {}", a.fitness, b.fitness);
+            // the same equations, up to rounding (the layers' step is arranged as α + β μ)
+            assert!((a.force_n - b.force_n).abs() <= 1e-10 * a.force_n.max(1.0), "{i}: {} vs {}", a.force_n, b.force_n);
+            assert!((a.fitness - b.fitness).abs() <= 1e-12, "{i}: {} vs {}", a.fitness, b.fitness);
         }
         assert!(a.fitness < 0.98);
     }

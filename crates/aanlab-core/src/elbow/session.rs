@@ -264,8 +264,8 @@ pub fn study_controller_params() -> ElbowControllerParams {
 }
 
 /// Biceps model of the study: the biceps preset with the Ding 2003 fatigue rates off and the
-/// Riener–Veltink 1998 fitness state on, with a slow recovery and a fatigue term quadratic in the
-/// activation.
+/// Riener–Veltink 1998 fitness state on, with a slow recovery, a fatigue term quadratic in the
+/// muscle's relative intensity, and recruitment layers (only the motor units a PW recruits fatigue).
 ///
 /// - Why RV98 and not D03: over this protocol the D03 states alone make the stimulated biceps
 ///   *stronger* (τ1 grows faster than A falls; see [`crate::elbow::ding2007`]).
@@ -278,36 +278,30 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   (shoulder, 1/R = 595 s); the thesis itself let the subjects rest ≥ 2 h between conditions
 ///   "to avoid fatigue" (E-Sec 3.1). 600 s is the slow (upper-limb) end of that range.
 /// - `T_fat = 30 s`: RV98's own value for electrically stimulated muscle (as used by cocofest). The
-///   subject's fatigue-rate factor divides it.
-/// - Fatigue term `(μmin − μ) a²/T_fat`, i.e. `fitness_activation_exponent = 2` (*chosen*; RV98: 1):
-///   fatigue grows more than linearly with the stimulation intensity, as the intensity–endurance
+///   subject's fatigue-rate factor divides it. Not fitted: with the layers below, RV98's value
+///   gives the thesis' FES-only fatigue.
+/// - Recruitment layers, `fitness_layers = 4` ([`Ding2007Spec::fitness_layers`]): surface FES
+///   recruits a spatially fixed set of motor units, more as the PW grows, and only those fatigue;
+///   the 500-µs test of E-Eq 3.2 also reaches deeper, fresher units. K = 4, 6 and 8 give the same
+///   study within about 0.5 points (seeds 0–7; K = 8: 25.0 / 6.8 %, onsets 5.2 / 10.6), so the
+///   cheapest stands for the continuum (the layers cost ≈ 5 % of the hybrid tick, K = 8 ≈ 8 %).
+/// - Fatigue term `(μmin − μ_k) φ_k r^(n−1) xⁿ/T_fat` with `fitness_activation_exponent` n = 2
+///   (*chosen*; RV98: 1), i.e. φ_k r x²: a recruited unit fatigues with its own activation x times the muscle's relative
+///   intensity r x — fatigue grows more than linearly with intensity, as the intensity–endurance
 ///   curves of muscle do (Rohmert 1960; Frey-Law & Avin 2010, Ergonomics 53:109: endurance time
-///   falls as a power of the relative intensity). With RV98's linear term no single T_fat matches
-///   the thesis' two fatigue indexes (E-Sec 4.2): T_fat = 70 s gives the FES-only 22.4 % but a
-///   Hybrid 12.4 % (thesis 22.37 % and 6.89 %). With n = 2 and T_fat = 30 s the mean over the
-///   studies of seeds 0–3 (four drawn cohorts) is 22.6 % FES-only (per seed 11.5, 27.0, 23.2,
-///   28.8 %) and 6.1 % Hybrid (1.3, 9.6, 5.5, 7.8 %; the exponent was chosen when the Hybrid read
-///   7.1 %, before the controller's fatigue window measured most Compensations, see
-///   `ElbowControllerParams::default`). The Hybrid/FES ratio is therefore a consequence of the
-///   chosen exponent, not an independent prediction.
-///   `aanlab elbow cohorts --seeds 0-7 --out DIR` writes the per-seed table.
-/// - One fitness for the whole muscle (`fitness_layers = 1`). Recruitment layers (K > 1: only the
-///   motor units a PW recruits fatigue, the spatially fixed recruitment of surface FES) were
-///   measured over seeds 0–7 (study config key `muscle_fitness_layers`): K = 8 with RV98's linear
-///   term (n = 1) and T_fat = 80 s gives FES-only fatigue 21.2 % and onset rep 7.0 (thesis 22.37 %,
-///   5.5; one pool: 21.1 %, 14.0), but Hybrid 11.2 % and onset 11.4 (thesis 6.89 %, 14.5; one
-///   pool: 6.2 %, 18.3): the reduction of the means falls to 48 % (thesis 69 %, one pool 72 %).
-///   K = 4 gives the same within 0.5 points; n = 2 with T_fat = 60 s: 20.3 / 10.6 %, onsets
-///   6.9 / 11.3. The Hybrid's PW is close to the FES-only one (seed 0, subject 6, 90° flexions:
-///   mean 168 against 192 µs), so it recruits and fatigues nearly the same units. Layers explain the
-///   thesis' early FES onset, one pool with n = 2 its fatigue contrast; neither gives both, and the
-///   study keeps the contrast, the thesis' headline result.
-/// - With these, in the default study (seed 0), the calibration (≈ 25 s of stimulation in 2 min,
-///   τ_pre at its end) costs ≈ 9 % of the rested isometric capacity at 90° and the FES trial ≈ 9 %
-///   more (the report's model-truth rows): E-Eq 3.2, which starts at τ_pre, sees only the trial's
-///   share. (With the linear term and T_fat = 70 s it was 11 % and 27 %.) The thesis does not
-///   describe a rest between calibration and trial; the session keeps the short rest of the
-///   calibration schedule.
+///   falls as a power of the relative intensity). The FES-only PW is only a little above the
+///   Hybrid's (seed 0, subject 6, 90° flexions: mean 192 against 168 µs), so the units alone do not
+///   separate the two conditions; the intensity term does.
+/// - Measured, means over seeds 0–7 (`aanlab elbow cohorts --seeds 0-7`; thesis in brackets):
+///   fatigue FES-only 24.9 % (22.37), Hybrid 7.3 % (6.89), reduction of the means 69 % (69);
+///   onset FES-only rep 5.6 (5.5), Hybrid 10.9 (14.5); lowest GainFES 0.64 (0.61). Per seed
+///   FES-only 14.4–36.1 %, Hybrid 5.2–10.5 %. Variants (same seeds): one pool (K = 1, the study
+///   muscle before the layers): 21.1 / 6.2 %, onsets 14.0 / 18.3 — the contrast but not the early
+///   FES-only onset, because the calibrated curve leaves the first flexions a 2–9 % torque margin
+///   that a whole-muscle fatigue of the order of the 500-µs index uses up only after a dozen
+///   flexions, while the recruited units fatigue faster than the index shows. Layers with RV98's
+///   linear term (n = 1, T_fat = 80 s, K = 8): 21.2 / 11.2 %, onsets 7.0 / 11.4 — the onset but half the
+///   contrast. Only layers and the intensity exponent together give both.
 pub fn study_muscle_spec() -> Ding2007Spec {
     Ding2007Spec {
         fitness_enabled: true,
@@ -315,18 +309,22 @@ pub fn study_muscle_spec() -> Ding2007Spec {
         fitness_t_fat_s: STUDY_FITNESS_T_FAT_S,
         fitness_t_rec_s: STUDY_FITNESS_T_REC_S,
         fitness_activation_exponent: STUDY_FITNESS_ACTIVATION_EXPONENT,
+        fitness_layers: STUDY_FITNESS_LAYERS,
         ..Ding2007Spec::biceps()
     }
 }
 
+/// Recruitment layers K of the study muscle's fitness (see [`study_muscle_spec`]).
+pub const STUDY_FITNESS_LAYERS: u32 = 4;
 /// RV98 fitness fatigue time constant of the study muscle, s (see [`study_muscle_spec`]).
 pub const STUDY_FITNESS_T_FAT_S: f64 = 30.0;
 /// Exponent n of the activation in the study muscle's fitness fatigue term (see [`study_muscle_spec`]).
 pub const STUDY_FITNESS_ACTIVATION_EXPONENT: f64 = 2.0;
 /// Train-to-train CV of the study's FES torque (see [`ElbowSessionSpec::fes_train_cv`]): 0, no
 /// scatter. Measured over the studies of seeds 0–7 (`aanlab elbow cohorts`, the study config key
-/// `fes_train_cv`): with CV 0.08 the fatigue onsets come close to the thesis' (FES rep 6.0 against
-/// 5.5, Hybrid 10.2 against 14.5; without scatter 14.0 and 18.3), but every 500-µs test train of
+/// `fes_train_cv`) with the one-pool muscle of before the recruitment layers: with CV 0.08 the
+/// fatigue onsets came close to the thesis' (FES rep 6.0 against 5.5, Hybrid 10.2 against 14.5;
+/// without scatter 14.0 and 18.3), but every 500-µs test train of
 /// E-Eq 3.2 gets its own factor, so the per-subject fatigue index carries ≈ 11 points of noise:
 /// FES 18.5 %, Hybrid 9.7 % (thesis 22.37 / 6.89 %), reduction of the means 34 % (thesis 69 %).
 /// CV 0.04: onsets 11.9 / 15.8, fatigue 19.8 / 7.7 %. The thesis' clear fatigue contrast *and*
