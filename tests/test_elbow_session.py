@@ -289,12 +289,12 @@ def test_gain_fes_floor_reaches_the_controller():
 
 
 def test_fitness_layers_reach_the_muscle_and_are_validated():
-    # recruitment layers (Ding2007Spec::fitness_layers; the study muscle has 8): with one layer
+    # recruitment layers (Ding2007Spec::fitness_layers; the study muscle has 4): with one layer
     # the whole muscle shares one fitness, so the same flexions fatigue it differently
     kw = dict(record_ticks=False, run_calibration=False, post_test=False, fes_curve_abc=[0.107, 0.0168, 0.0148])
-    eight = run_session(0, "fes", 4, **kw)
+    four = run_session(0, "fes", 4, **kw)
     one = run_session(0, "fes", 4, fitness_layers=1, **kw)
-    assert eight.summary != one.summary
+    assert four.summary != one.summary
     for extra, msg in [({"fitness_layers": 0}, r"^fitness_layers: expected an integer in \[1, 8\], got 0$"),
                        ({"fitness_layers": 2, "muscle": "biceps"}, r"^fitness_layers: expected 1 unless fatigue_rate_scale = 0"),
                        ({"fatigue_rate_scale": 1.0}, r"^fitness_layers: expected 1 unless fatigue_rate_scale = 0")]:

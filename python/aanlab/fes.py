@@ -154,7 +154,8 @@ class Ding2007:
         Returns
         -------
         DataFrame with columns ``t_s``, ``force_n``, ``a_n_per_s``, ``tau1_s``, ``km``, ``cn``
-        (plus ``fitness`` when ``fitness_enabled``).
+        (plus ``fitness`` when ``fitness_enabled``: with ``fitness_layers`` > 1 the mean over the
+        layers, i.e. the fitness of the whole recruitable pool).
         """
         times = _as_1d("pulse_times_s", pulse_times_s)
         _finite("pulse_times_s", times)
