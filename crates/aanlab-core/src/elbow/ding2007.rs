@@ -468,12 +468,6 @@ fn rhs(p: &Ding2007Spec, drive: f64, cn: f64, y: [f64; 5]) -> [f64; 5] {
     [df, da, dtau1, dkm, dmu]
 }
 
-/// φ_k = clamp(rK − k, 0, 1): the recruited fraction of layer k at recruitment r ∈ [0, 1].
-#[inline(always)]
-fn layer_fraction(r: f64, layers: usize, k: usize) -> f64 {
-    (r * layers as f64 - k as f64).clamp(0.0, 1.0)
-}
-
 /// Mean fitness of the units recruited at `drive` (g λ): Σφ_k μ_k / Σφ_k over the state's layers
 /// ([`Ding2007Spec::fitness_layers`]); `state.fitness` with one layer or no recruitment.
 pub fn recruited_fitness(params: &Ding2007Params, state: &Ding2007State, drive: f64) -> f64 {
@@ -482,13 +476,13 @@ pub fn recruited_fitness(params: &Ding2007Params, state: &Ding2007State, drive: 
         return state.fitness;
     }
     let r = if drive < 1.0 { drive } else { 1.0 };
-    let (mut sum_phi, mut sum_phi_mu) = (0.0, 0.0);
-    for (k, mu) in state.fitness_layer[..layers].iter().enumerate() {
-        let phi = layer_fraction(r, layers, k);
-        sum_phi += phi;
-        sum_phi_mu += phi * mu;
+    let LayerSplit { n_full, frac, inv_rk, .. } = LayerSplit::new(r, layers);
+    if inv_rk <= 0.0 {
+        return state.fitness;
     }
-    if sum_phi > 0.0 { sum_phi_mu / sum_phi } else { state.fitness }
+    let mu = &state.fitness_layer;
+    let partial = if n_full < layers { frac * mu[n_full] } else { 0.0 };
+    (mu[..n_full].iter().sum::<f64>() + partial) * inv_rk
 }
 
 /// aⁿ for the fitness fatigue term: exact products for n = 1, 2 (the presets), `pow` otherwise.
