@@ -385,9 +385,9 @@ DIFFERENCES = """\
   is then bounded, however the arm wobbles inside the window). A stalled simulated arm wobbles on
   its tone, so the earlier test on instantaneous values measured k in only 30 % of the FES-only
   Compensations (seeds 0–3, one-pool muscle) and left GainFES at 0.8 in the default study; the
-  window test measured 65 %. The rest end without k after the 2-s limit: the arm swings ±5° around its stall
-  angle (a lightly damped pendulum under constant FES torque), where the thesis' real arm, with
-  the stimulated muscle's own damping, presumably settled.
+  window test measured 65 %. The rest end without k after the 2-s limit: the arm swings ±5°
+  around its stall angle (a lightly damped pendulum under constant FES torque), where the
+  thesis' real arm, with the stimulated muscle's own damping, presumably settled.
 - **Fatigue onset** (first Compensation). The open-loop FES starts with a margin: over the last
   0.5 s of the first flexions the delivered FES torque was 2–9 % above τ_ref^FES (seed 0, five of
   six subjects, measured with the one-pool muscle), because the calibrated curve is conservative

@@ -608,15 +608,14 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
         && state.km == p.km_rest;
     if rested && s0 < CN_NEGLIGIBLE && cn0 < CN_NEGLIGIBLE {
         state.force_n *= k.e_tau1;
-        if p.fitness_enabled {
-            state.fitness = 1.0 - (1.0 - state.fitness) * k.e_rec;
-            if p.fitness_layers > 1 {
-                let layers = p.fitness_layers as usize;
-                for mu in &mut state.fitness_layer[..layers] {
-                    *mu = 1.0 - (1.0 - *mu) * k.e_rec;
-                }
-                state.fitness = state.fitness_layer[..layers].iter().sum::<f64>() / layers as f64;
+        if p.fitness_enabled && p.fitness_layers > 1 {
+            let layers = p.fitness_layers as usize;
+            for mu in &mut state.fitness_layer[..layers] {
+                *mu = 1.0 - (1.0 - *mu) * k.e_rec;
             }
+            state.fitness = state.fitness_layer[..layers].iter().sum::<f64>() / layers as f64;
+        } else if p.fitness_enabled {
+            state.fitness = 1.0 - (1.0 - state.fitness) * k.e_rec;
         }
     } else if rested {
         let (a, tau1, km, drive) = (state.a_n_per_s, state.tau1_s, state.km, state.drive);

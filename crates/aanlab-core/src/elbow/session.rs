@@ -286,8 +286,9 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   study within about 0.5 points (seeds 0–7; K = 8: 25.0 / 6.8 %, onsets 5.2 / 10.6), so the
 ///   cheapest stands for the continuum (the layers cost ≈ 5 % of the hybrid tick, K = 8 ≈ 8 %).
 /// - Fatigue term `(μmin − μ_k) φ_k r^(n−1) xⁿ/T_fat` with `fitness_activation_exponent` n = 2
-///   (*chosen*; RV98: 1), i.e. φ_k r x²: a recruited unit fatigues with its own activation x times the muscle's relative
-///   intensity r x — fatigue grows more than linearly with intensity, as the intensity–endurance
+///   (*chosen*; RV98: 1), i.e. φ_k r x²: a recruited unit fatigues with its own activation x
+///   times the muscle's relative intensity r x — fatigue grows more than linearly with
+///   intensity, as the intensity–endurance
 ///   curves of muscle do (Rohmert 1960; Frey-Law & Avin 2010, Ergonomics 53:109: endurance time
 ///   falls as a power of the relative intensity). The FES-only PW is only a little above the
 ///   Hybrid's (seed 0, subject 6, 90° flexions: mean 192 against 168 µs), so the units alone do not
@@ -300,8 +301,8 @@ pub fn study_controller_params() -> ElbowControllerParams {
 ///   FES-only onset, because the calibrated curve leaves the first flexions a 2–9 % torque margin
 ///   that a whole-muscle fatigue of the order of the 500-µs index uses up only after a dozen
 ///   flexions, while the recruited units fatigue faster than the index shows. Layers with RV98's
-///   linear term (n = 1, T_fat = 80 s, K = 8): 21.2 / 11.2 %, onsets 7.0 / 11.4 — the onset but half the
-///   contrast. Only layers and the intensity exponent together give both.
+///   linear term (n = 1, T_fat = 80 s, K = 8): 21.2 / 11.2 %, onsets 7.0 / 11.4 — the onset but
+///   half the contrast. Only layers and the intensity exponent together give both.
 pub fn study_muscle_spec() -> Ding2007Spec {
     Ding2007Spec {
         fitness_enabled: true,
