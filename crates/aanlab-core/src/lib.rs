@@ -15,8 +15,8 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 
+pub mod device;
 pub mod elbow;
-pub mod elementary;
 pub mod error;
 pub mod gait;
 pub mod math;

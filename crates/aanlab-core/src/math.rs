@@ -1,5 +1,19 @@
-//! Small fixed-size linear-algebra aliases and helpers (stack only, no allocation).
+//! The one maths facade of the core: elementary functions and small fixed-size linear algebra
+//! (stack only, no allocation).
+//!
+//! **Elementary functions.** Every `exp`, `log`, `sin`, `atan2`, … in the crate is called as
+//! `crate::math::name`, and each name here is the pure-Rust [`libm`] routine of the same name (the
+//! fdlibm/musl algorithms, < 1 ulp for every double). libm is plain IEEE arithmetic, so std and
+//! no_std builds and every IEEE-754 platform give the same bits, which the recordings'
+//! bit-identical re-runs rely on. The names are the C library's (`log` is the natural
+//! logarithm, `sincos` returns `(sin x, cos x)`), so a contributor never has to choose between
+//! two implementations of one function.
 use nalgebra::{Matrix2, Vector2};
+
+pub use libm::{
+    acos, asin, atan, atan2, atanh, ceil, cos, erf, exp, exp2, fabs, floor, hypot, log, log1p, pow, round, sin, sincos, sqrt,
+    tanh, tgamma,
+};
 
 /// 2-vector of f64 (a sagittal-plane point, joint angles, forces...).
 pub type Vec2 = Vector2<f64>;
@@ -9,7 +23,7 @@ pub type Mat2 = Matrix2<f64>;
 /// Counter-clockwise rotation matrix R(α) (L-Eq 15).
 #[inline]
 pub fn rotation(alpha_rad: f64) -> Mat2 {
-    let (s, c) = crate::elementary::sin_cos(alpha_rad);
+    let (s, c) = sincos(alpha_rad);
     Mat2::new(c, -s, s, c)
 }
 
@@ -32,7 +46,7 @@ pub fn all_finite22(m: &Mat2) -> bool {
 pub fn sym_eig2(m: &Mat2) -> (f64, f64, f64) {
     let (hi, lo) = sym_eig2_values(m);
     let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
-    (hi, lo, 0.5 * libm::atan2(2.0 * b, m[(0, 0)] - m[(1, 1)]))
+    (hi, lo, 0.5 * atan2(2.0 * b, m[(0, 0)] - m[(1, 1)]))
 }
 
 /// Eigenvalues `(λ_max, λ_min)` of the symmetric part of `m`: [`sym_eig2`] without the axis
@@ -45,7 +59,7 @@ pub fn sym_eig2_values(m: &Mat2) -> (f64, f64) {
     let b = 0.5 * (m[(0, 1)] + m[(1, 0)]);
     let mean = 0.5 * (a + d);
     let half_diff = 0.5 * (a - d);
-    let r = libm::hypot(half_diff, b);
+    let r = hypot(half_diff, b);
     (mean + r, mean - r)
 }
 

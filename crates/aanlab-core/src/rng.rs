@@ -60,7 +60,7 @@ impl Rng {
     pub fn normal(&mut self) -> f64 {
         let u1 = 1.0 - self.uniform(); // (0, 1]
         let u2 = self.uniform();
-        libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(core::f64::consts::TAU * u2)
+        crate::math::sqrt(-2.0 * crate::math::log(u1)) * crate::math::cos(core::f64::consts::TAU * u2)
     }
 }
 

@@ -40,7 +40,6 @@
 //! - range of motion θ ∈ [0°, 145°] (normal active elbow flexion range ≈ 0–145°, e.g. Soucie et
 //!   al. 2011, Haemophilia 17:500); end-stop scale c = 0.5 N·m, width w = 0.05 rad — *chosen*, so
 //!   that gravity alone lets the relaxed arm hang about 2.5° past the stop point.
-use crate::elementary;
 use crate::error::{in_range, non_negative, positive, ParamError};
 
 /// Standard gravity, m/s².
@@ -162,7 +161,7 @@ impl ArmParams {
         positive("arm.end_stop_width_rad", spec.end_stop_width_rad, "> 0 rad")?;
         in_range("arm.end_stop_damping_s_per_rad", spec.end_stop_damping_s_per_rad, 0.0, 100.0, "in [0, 100] s/rad")?;
         in_range("arm.substeps", spec.substeps as f64, 1.0, 1000.0, "an integer in [1, 1000]")?;
-        let exp_span = elementary::exp(-(spec.theta_max_rad - spec.theta_min_rad) / spec.end_stop_width_rad);
+        let exp_span = crate::math::exp(-(spec.theta_max_rad - spec.theta_min_rad) / spec.end_stop_width_rad);
         let inv_width = 1.0 / spec.end_stop_width_rad;
         let mgl = spec.mass_kg * spec.gravity_m_per_s2 * spec.lc_m;
         let inv_inertia = 1.0 / spec.inertia_kg_m2;
@@ -184,7 +183,7 @@ impl ArmParams {
     /// Gravity torque magnitude term of E-Eq 2.2: `m g lc sin θ`, N·m (the torque needed to hold θ).
     pub fn gravity_torque(&self, theta_rad: f64) -> f64 {
         let s = &self.spec;
-        s.mass_kg * s.gravity_m_per_s2 * s.lc_m * elementary::sin(theta_rad)
+        s.mass_kg * s.gravity_m_per_s2 * s.lc_m * crate::math::sin(theta_rad)
     }
 
     /// Inverse dynamics, E-Eq 2.2: `τ_ref^tot = I θ̈ + m g lc sin θ`, N·m (passive joint ignored, as in the thesis).
@@ -263,7 +262,7 @@ impl ArmParams {
 
     /// Angular acceleration θ̈ (rad/s²) of E-Eq 2.9 under a total applied torque (N·m).
     pub fn acceleration(&self, theta_rad: f64, theta_dot_rad_per_s: f64, applied_torque_nm: f64) -> f64 {
-        self.acceleration_sin(theta_rad, elementary::sin(theta_rad), theta_dot_rad_per_s, applied_torque_nm)
+        self.acceleration_sin(theta_rad, crate::math::sin(theta_rad), theta_dot_rad_per_s, applied_torque_nm)
     }
 
     /// [`Self::acceleration`] with `sin_theta = sin(theta_rad)` given.
@@ -284,13 +283,13 @@ impl ArmParams {
     pub fn energy(&self, state: &ArmState) -> f64 {
         let s = &self.spec;
         0.5 * s.inertia_kg_m2 * state.theta_dot_rad_per_s * state.theta_dot_rad_per_s
-            + s.mass_kg * s.gravity_m_per_s2 * s.lc_m * (1.0 - elementary::cos(state.theta_rad))
+            + s.mass_kg * s.gravity_m_per_s2 * s.lc_m * (1.0 - crate::math::cos(state.theta_rad))
     }
 
     /// Small-angle pendulum period `2π sqrt(I / (m g lc))`, s (undamped, no end-stops).
     pub fn small_angle_period_s(&self) -> f64 {
         let s = &self.spec;
-        core::f64::consts::TAU * libm::sqrt(s.inertia_kg_m2 / (s.mass_kg * s.gravity_m_per_s2 * s.lc_m))
+        core::f64::consts::TAU * crate::math::sqrt(s.inertia_kg_m2 / (s.mass_kg * s.gravity_m_per_s2 * s.lc_m))
     }
 }
 
@@ -300,10 +299,10 @@ fn bounded_exp(x: f64) -> f64 {
         // e^-40 ≈ 4e-18: far from the stop, skip the exponential (speed), error below 1e-17 c
         0.0
     } else if x <= END_STOP_MAX_EXPONENT {
-        elementary::exp(x)
+        crate::math::exp(x)
     } else {
         // C¹ linear continuation: bounded stiffness, still strongly restoring.
-        elementary::exp(END_STOP_MAX_EXPONENT) * (1.0 + (x - END_STOP_MAX_EXPONENT))
+        crate::math::exp(END_STOP_MAX_EXPONENT) * (1.0 + (x - END_STOP_MAX_EXPONENT))
     }
 }
 
@@ -348,7 +347,7 @@ impl ArmInput {
 /// Advance the arm by `dt_s` under `input` (zero-order hold). Allocation-free. Non-finite input
 /// torques are treated as 0 so the plant state stays finite (the supervisor deals with the fault).
 pub fn step(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s: f64) {
-    step_sin(params, state, input, dt_s, elementary::sin(state.theta_rad));
+    step_sin(params, state, input, dt_s, crate::math::sin(state.theta_rad));
 }
 
 /// [`step`] with sin θ of the current angle supplied by the caller (a loop that already has it
@@ -408,7 +407,7 @@ mod tests {
         assert!((s.lc_m - 0.682 * 0.146 * 1.83).abs() < 1e-12);
         // gravity torque equals m g lc sin θ at a few angles
         for th in [0.0, 0.3, 1.0, core::f64::consts::FRAC_PI_2, 2.4] {
-            let want = 1.87 * G_M_PER_S2 * s.lc_m * libm::sin(th);
+            let want = 1.87 * G_M_PER_S2 * s.lc_m * crate::math::sin(th);
             assert!((p.gravity_torque(th) - want).abs() < 1e-12);
         }
         let e = ArmParams::from_anthropometry(-70.0, 1.8).unwrap_err();

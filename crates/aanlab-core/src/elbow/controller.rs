@@ -65,7 +65,6 @@
 //! by Ziegler–Nichols without reporting values), the anchor geometry of P(θ), safety limits.
 // `!(x > 0.0)` is deliberately true for NaN: non-finite inputs take the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
-use crate::elementary;
 use crate::elbow::fes_charge::{clamp_pw_us, FesCurve, PW_LIMIT_US};
 use crate::elbow::intention::{IntentionDetector, IntentionParams};
 use crate::error::{in_range, non_negative, positive, ParamError};
@@ -678,7 +677,7 @@ impl ElbowControllerParams {
     /// Dynamic Arm Module, E-Eq 2.2: τ_ref^tot = I·θ̈ + m·g·l_c·sin θ (N·m).
     #[inline]
     pub fn arm_torque_nm(&self, theta_rad: f64, theta_ddot_rad_s2: f64) -> f64 {
-        self.arm_torque_sin_nm(elementary::sin(theta_rad), theta_ddot_rad_s2)
+        self.arm_torque_sin_nm(crate::math::sin(theta_rad), theta_ddot_rad_s2)
     }
 
     /// [`Self::arm_torque_nm`] from sin θ.
@@ -695,7 +694,7 @@ impl ElbowControllerParams {
         let bx = rd * s + hd * c;
         let by = -rd * c + hd * s;
         let (dx, dy) = (hp - bx, rp - by);
-        let l = libm::sqrt(dx * dx + dy * dy);
+        let l = crate::math::sqrt(dx * dx + dy * dy);
         if l <= 1e-9 {
             return (l, 0.0);
         }
@@ -710,12 +709,12 @@ impl ElbowControllerParams {
     /// cable length L = |A − B|, P = −dL/dθ = (A − B)·dB/dθ / L (shortening per radian of flexion).
     #[inline]
     pub fn moment_arm_m(&self, theta_rad: f64) -> f64 {
-        let (s, c) = (elementary::sin(theta_rad), elementary::cos(theta_rad));
+        let (s, c) = (crate::math::sin(theta_rad), crate::math::cos(theta_rad));
         let (rp, hp, rd, hd) = (self.anchor_prox_along_m, self.anchor_prox_offset_m, self.anchor_dist_along_m, self.anchor_dist_offset_m);
         let bx = rd * s + hd * c;
         let by = -rd * c + hd * s;
         let (dx, dy) = (hp - bx, rp - by);
-        let l = libm::sqrt(dx * dx + dy * dy);
+        let l = crate::math::sqrt(dx * dx + dy * dy);
         if l <= 1e-9 {
             return 0.0;
         }
@@ -726,11 +725,11 @@ impl ElbowControllerParams {
 
     /// Cable length between the anchors L(θ) (m) — the geometry behind [`Self::moment_arm_m`].
     pub fn cable_length_m(&self, theta_rad: f64) -> f64 {
-        let (s, c) = (elementary::sin(theta_rad), elementary::cos(theta_rad));
+        let (s, c) = (crate::math::sin(theta_rad), crate::math::cos(theta_rad));
         let bx = self.anchor_dist_along_m * s + self.anchor_dist_offset_m * c;
         let by = -self.anchor_dist_along_m * c + self.anchor_dist_offset_m * s;
         let (dx, dy) = (self.anchor_prox_offset_m - bx, self.anchor_prox_along_m - by);
-        libm::sqrt(dx * dx + dy * dy)
+        crate::math::sqrt(dx * dx + dy * dy)
     }
 }
 
@@ -963,7 +962,7 @@ struct StepConsts {
 /// Samples of one fatigue window: `fatigue_window_s` in ticks, at least 2 (the window's mean
 /// velocity and acceleration need a time span).
 fn fat_window_n(p: &ElbowControllerParams) -> u32 {
-    (libm::ceil(p.fatigue_window_s / p.dt_s - 1e-9) as u32).max(2)
+    (crate::math::ceil(p.fatigue_window_s / p.dt_s - 1e-9) as u32).max(2)
 }
 
 impl StepConsts {
@@ -1023,9 +1022,9 @@ fn clamp_ordered(x: f64, lo: f64, hi: f64) -> f64 {
 pub struct AngleHint {
     /// The angle the values belong to, rad.
     pub theta_rad: f64,
-    /// sin θ, as `elementary::sin_cos(θ).0`.
+    /// sin θ, as `crate::math::sincos(θ).0`.
     pub sin_theta: f64,
-    /// cos θ, as `elementary::sin_cos(θ).1`.
+    /// cos θ, as `crate::math::sincos(θ).1`.
     pub cos_theta: f64,
     /// (cable length L(θ) m, moment arm P(θ) m) of the controller's own anchor geometry
     /// (E-Eq 2.4), if the caller has them (a plant with the same anchors); `None`: computed here.
@@ -1433,7 +1432,7 @@ impl ElbowController {
                     let s = &mut self.state;
                     s.theta_triggered_rad = it.angle_rad;
                     s.theta_ref_rad = target;
-                    s.sin_ref = elementary::sin(target);
+                    s.sin_ref = crate::math::sin(target);
                     s.theta_start_rad = theta;
                     ev.push(s.t_s, EventKind::Intention { triggered_rad: it.angle_rad, target_rad: target, peak: it.peak, emg_mean: it.emg_mean });
                     self.enter(Phase::Flexion, ev);
@@ -1454,7 +1453,7 @@ impl ElbowController {
         let t = self.state.t_phase_s;
         let theta_ref = self.state.theta_ref_rad;
         let (th, thd, thdd) = min_jerk_pre(self.state.theta_start_rad, theta_ref, self.params.flexion_duration_s, k.inv_flex_d, k.inv_flex_d2, t); // E-Eq 2.13
-        self.set_refs_sin(th, elementary::sin(th), thd, thdd, self.state.gain_fes);
+        self.set_refs_sin(th, crate::math::sin(th), thd, thdd, self.state.gain_fes);
         let pw = self.fes_pw();
         if theta >= theta_ref {
             // "Whenever the actual angle θ_act overcomes θ_ref, the state machine enters
@@ -1529,7 +1528,7 @@ impl ElbowController {
         let t = st.t_phase_s;
         let sh = min_jerk_pre(0.0, 1.0, d, k.inv_ext_d, 0.0, t).0;
         let tau_d = st.ext_tau_entry_nm * (1.0 - sh) + k.tau_rest_nm * sh;
-        st.theta_d_rad = libm::asin(clamp_ordered(tau_d / k.mgl, -1.0, 1.0)); // static equilibrium of τ_d
+        st.theta_d_rad = crate::math::asin(clamp_ordered(tau_d / k.mgl, -1.0, 1.0)); // static equilibrium of τ_d
         let lin = clamp_ordered(1.0 - t / d, 0.0, 1.0);
         let g = st.ext_gain_entry * lin;
         st.theta_d_dot_rad_s = 0.0;
@@ -1650,7 +1649,7 @@ impl ElbowController {
         let (sn, cs, cable) = match hint {
             Some(h) if h.theta_rad.to_bits() == obs.theta_rad.to_bits() => (h.sin_theta, h.cos_theta, h.cable_len_arm_m),
             _ => {
-                let (s, c) = elementary::sin_cos(obs.theta_rad);
+                let (s, c) = crate::math::sincos(obs.theta_rad);
                 (s, c, None)
             }
         };
@@ -1675,7 +1674,7 @@ impl ElbowController {
         let pw = if obs.theta_rad.is_finite() {
             self.state_machine(obs.theta_rad, memo.sin, obs, ev)
         } else if self.state.phase == Phase::Fault {
-            self.state_machine(0.0, elementary::sin(0.0), obs, ev)
+            self.state_machine(0.0, crate::math::sin(0.0), obs, ev)
         } else {
             0.0
         };
@@ -1802,13 +1801,13 @@ mod tests {
             let delivered_fes = fes_eff * if s.command.pw_us > 0.0 { c.curve().torque_nm(s.command.pw_us) } else { 0.0 };
             let exo = if s.command.motor_enabled { s.tau_ref_exo_nm.max(0.0) } else { 0.0 };
             let tau = (delivered_fes + exo).min(0.999 * mgl);
-            let eq = libm::asin((tau / mgl).max(0.0));
+            let eq = crate::math::asin((tau / mgl).max(0.0));
             let theta_new = theta + (eq - theta) * (p.dt_s / 0.3);
             let theta_dot = (theta_new - theta) / p.dt_s;
             theta = theta_new;
-            let tension = exo / p.moment_arm_m(theta).max(1e-3) + 5.0 * libm::sin(50.0 * t);
+            let tension = exo / p.moment_arm_m(theta).max(1e-3) + 5.0 * crate::math::sin(50.0 * t);
             let tc = t - contraction_at;
-            let emg = 10.0 + if (0.0..1.0).contains(&tc) { peak * libm::sin(core::f64::consts::PI * tc) } else { 0.0 };
+            let emg = 10.0 + if (0.0..1.0).contains(&tc) { peak * crate::math::sin(core::f64::consts::PI * tc) } else { 0.0 };
             let valid = s.command.pw_us == 0.0 && s.phase == Phase::Break;
             let o = ElbowObs { theta_rad: theta, theta_dot_rad_s: theta_dot, load_cell_n: tension.max(0.0), emg, emg_valid: valid, stim_ack: true, ..Default::default() };
             let out = c.step(&o);
@@ -1861,7 +1860,7 @@ mod tests {
             let t = i as f64 * p.dt_s;
             let (theta, theta_dot) = if t_trigger.is_nan() { (p.theta_rest_rad, 0.0) } else { arm(t - t_trigger) };
             let tc = t - 3.0;
-            let emg = 10.0 + if (0.0..1.0).contains(&tc) { 4.0 * libm::sin(core::f64::consts::PI * tc) } else { 0.0 };
+            let emg = 10.0 + if (0.0..1.0).contains(&tc) { 4.0 * crate::math::sin(core::f64::consts::PI * tc) } else { 0.0 };
             let s = *c.state();
             let valid = s.command.pw_us == 0.0 && s.phase == Phase::Break;
             let o = ElbowObs { theta_rad: theta, theta_dot_rad_s: theta_dot, emg, emg_valid: valid, stim_ack: true, ..Default::default() };
@@ -1898,7 +1897,7 @@ mod tests {
         let (amp, w) = (0.01, 2.0 * core::f64::consts::PI * 2.0);
         let mut c = ctl(Condition::Fes);
         c.set_target_override(Some(60f64.to_radians()));
-        let evs = drive_scripted(&mut c, 20.0, stall_at_40(move |t| (amp * libm::sin(w * t), amp * w * libm::cos(w * t))));
+        let evs = drive_scripted(&mut c, 20.0, stall_at_40(move |t| (amp * crate::math::sin(w * t), amp * w * crate::math::cos(w * t))));
         let k = evs.iter().find_map(|e| if let EventKind::Fatigue { k, .. } = e.kind { Some(k) } else { None });
         let j0 = 1.0 - amp * amp / 4.0 + amp.powi(4) / 64.0;
         let expected = 1.0 - 40f64.to_radians().sin() * j0 / 60f64.to_radians().sin();
@@ -1943,7 +1942,7 @@ mod tests {
             let out = exosuit::step(&xp, &mut x, &exosuit::ExosuitInput { speed_ref_rad_per_s: cmd.motor_velocity_rad_s, enabled: cmd.motor_enabled, theta_rad: a.theta_rad, theta_dot_rad_per_s: a.theta_dot_rad_per_s }, dt);
             arm::step(&ap, &mut a, &arm::ArmInput { exo_torque_nm: out.elbow_torque_nm, ..Default::default() }, dt);
             let tc = t - 3.0;
-            let emg = 10.0 + if (0.0..1.0).contains(&tc) { 12.0 * libm::sin(core::f64::consts::PI * tc) } else { 0.0 };
+            let emg = 10.0 + if (0.0..1.0).contains(&tc) { 12.0 * crate::math::sin(core::f64::consts::PI * tc) } else { 0.0 };
             let o = ElbowObs { theta_rad: a.theta_rad, theta_dot_rad_s: a.theta_dot_rad_per_s, load_cell_n: out.load_cell_n, motor_velocity_rad_s: out.motor_speed_rad_per_s, motor_torque_nm: out.motor_torque_nm, emg, emg_valid: true, stim_ack: true };
             let st = c.step(&o);
             cmd = st.command;
@@ -1955,7 +1954,7 @@ mod tests {
                 sq += e * e; n += 1.0;
             }
         }
-        let rmse = libm::sqrt(sq / n).to_degrees();
+        let rmse = crate::math::sqrt(sq / n).to_degrees();
         std::println!("phases {phases:?} rmse {rmse:.2} deg max {:.2} deg fault {:?}", max_err_flex.to_degrees(), c.state().fault);
         assert_eq!(c.state().fault, None);
         let seq: std::vec::Vec<Phase> = phases.iter().map(|p| p.1).collect();
@@ -1969,7 +1968,7 @@ mod tests {
         let mut c = ctl(Condition::Exo);
         let lim = c.params().tension_limit_n;
         for i in 0..2000 {
-            let f = if i < 1000 { lim + 30.0 + libm::sin(i as f64) } else { 0.0 };
+            let f = if i < 1000 { lim + 30.0 + crate::math::sin(i as f64) } else { 0.0 };
             // τ_ref^exo at 80° is ≈ 3.3 N·m, τ_m^exo with 150 N ≈ 7 N·m → pay out; but give the
             // admittance a reason to reel in (a tiny τ_m) while over the limit in the first half
             let o = ElbowObs { theta_rad: 80f64.to_radians(), load_cell_n: f, ..Default::default() };

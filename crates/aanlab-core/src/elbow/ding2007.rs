@@ -71,7 +71,6 @@
 //!   layer k is recruited to φ_k = clamp(rK − k, 0, 1) and obeys the μ equation above with the
 //!   fatigue term φ_k r^(n−1) xⁿ and recovery factor 1 − φ_k x (x = CN/(Km + CN)), and A_eff uses
 //!   Σφ_k μ_k / Σφ_k. K = 1 is the equation above.
-use crate::elementary;
 use crate::error::{in_range, non_negative, positive, ParamError};
 
 /// All parameters of the muscle model, SI units, plain data. Validate with [`Ding2007Params::new`].
@@ -291,7 +290,7 @@ impl Ding2007Params {
                 allowed: "1 unless fatigue_rate_scale = 0 (layers are not implemented with the Ding 2003 rates)",
             });
         }
-        let at_ref = libm::tanh(spec.recruit_slope_per_amp * (spec.current_ref_amp - spec.current_sat_amp))
+        let at_ref = crate::math::tanh(spec.recruit_slope_per_amp * (spec.current_ref_amp - spec.current_sat_amp))
             + spec.recruit_offset;
         if at_ref.is_nan() || at_ref <= 1e-9 {
             return Err(ParamError {
@@ -321,7 +320,7 @@ impl Ding2007Params {
     /// D07 pulse-width recruitment factor g(PW) ∈ [0, 1): 0 at or below pd0, never negative.
     pub fn pw_factor(&self, width_s: f64) -> f64 {
         if width_s > self.spec.pd0_s {
-            1.0 - elementary::exp(-(width_s - self.spec.pd0_s) / self.spec.pdt_s)
+            1.0 - crate::math::exp(-(width_s - self.spec.pd0_s) / self.spec.pdt_s)
         } else {
             0.0
         }
@@ -330,7 +329,7 @@ impl Ding2007Params {
     /// Amplitude recruitment factor λ(I) ≥ 0 (H18 tanh shape), 1 at `current_ref_amp`.
     pub fn current_factor(&self, current_amp: f64) -> f64 {
         let s = &self.spec;
-        let raw = libm::tanh(s.recruit_slope_per_amp * (current_amp - s.current_sat_amp)) + s.recruit_offset;
+        let raw = crate::math::tanh(s.recruit_slope_per_amp * (current_amp - s.current_sat_amp)) + s.recruit_offset;
         if raw > 0.0 { raw * self.lambda_norm } else { 0.0 }
     }
 
@@ -343,7 +342,7 @@ impl Ding2007Params {
     /// R_i = 1 + (R0 - 1) exp(-Δt/τc) for an inter-pulse interval Δt (s); 1 for the first pulse (Δt = ∞).
     pub fn r_i(&self, km: f64, interval_s: f64) -> f64 {
         if interval_s.is_finite() {
-            1.0 + (self.r0(km) - 1.0) * elementary::exp(-interval_s / self.spec.tau_c_s)
+            1.0 + (self.r0(km) - 1.0) * crate::math::exp(-interval_s / self.spec.tau_c_s)
         } else {
             1.0
         }
@@ -493,7 +492,7 @@ fn activation_power(a: f64, n: f64) -> f64 {
     } else if n == 2.0 {
         a * a
     } else {
-        libm::pow(a, n)
+        crate::math::pow(a, n)
     }
 }
 
@@ -539,10 +538,10 @@ impl AdvanceConsts {
         let sp = &params.spec;
         Self {
             h: h_s,
-            e_half: elementary::exp(-(0.5 * h_s) / tc),
-            e_full: elementary::exp(-h_s / tc),
-            e_tau1: elementary::exp(-h_s / sp.tau1_rest_s),
-            e_rec: elementary::exp(-h_s / sp.fitness_t_rec_s),
+            e_half: crate::math::exp(-(0.5 * h_s) / tc),
+            e_full: crate::math::exp(-h_s / tc),
+            e_tau1: crate::math::exp(-h_s / sp.tau1_rest_s),
+            e_rec: crate::math::exp(-h_s / sp.fitness_t_rec_s),
             h_over_tc: h_s / tc,
             inv_t_rec: 1.0 / sp.fitness_t_rec_s,
             inv_t_fat: 1.0 / sp.fitness_t_fat_s,
@@ -858,7 +857,7 @@ pub fn advance_by(params: &Ding2007Params, state: &mut Ding2007State, duration_s
     if duration_s.is_nan() || duration_s <= 0.0 || max_dt_s.is_nan() || max_dt_s <= 0.0 {
         return;
     }
-    let n = libm::ceil(duration_s / max_dt_s - 1e-9);
+    let n = crate::math::ceil(duration_s / max_dt_s - 1e-9);
     let n = if n < 1.0 { 1.0 } else { n };
     let h = duration_s / n;
     let start = state.t_s;
@@ -1088,8 +1087,8 @@ mod tests {
     fn rk4_general(p: &Ding2007Params, b: &mut Ding2007State, h: f64) {
         let (cn0, s0) = (b.cn, b.pulse_sum);
         let tc = p.spec().tau_c_s;
-        let cn_mid = (cn0 + s0 * (0.5 * h) / tc) * libm::exp(-(0.5 * h) / tc);
-        let cn_end = (cn0 + s0 * h / tc) * libm::exp(-h / tc);
+        let cn_mid = (cn0 + s0 * (0.5 * h) / tc) * crate::math::exp(-(0.5 * h) / tc);
+        let cn_end = (cn0 + s0 * h / tc) * crate::math::exp(-h / tc);
         let y = [b.force_n, b.a_n_per_s, b.tau1_s, b.km, b.fitness];
         let k1 = rhs(p.spec(), b.drive, cn0, y);
         let k2 = rhs(p.spec(), b.drive, cn_mid, axpy(y, 0.5 * h, k1));
@@ -1100,7 +1099,7 @@ mod tests {
         b.force_n = f.max(0.0);
         b.fitness = mu;
         b.cn = cn_end;
-        b.pulse_sum = s0 * libm::exp(-h / tc);
+        b.pulse_sum = s0 * crate::math::exp(-h / tc);
         b.since_pulse_s += h;
         b.t_s += h;
     }
@@ -1174,7 +1173,7 @@ mod tests {
         let kl = sp.fitness_layers as usize;
         let (cn0, s0) = (b.cn, b.pulse_sum);
         let tc = sp.tau_c_s;
-        let cn_at = |t: f64| (cn0 + s0 * t / tc) * libm::exp(-t / tc);
+        let cn_at = |t: f64| (cn0 + s0 * t / tc) * crate::math::exp(-t / tc);
         let r = b.drive.min(1.0);
         let phi: Vec<f64> = (0..kl).map(|k| (r * kl as f64 - k as f64).clamp(0.0, 1.0)).collect();
         let n = sp.fitness_activation_exponent;
@@ -1203,7 +1202,7 @@ mod tests {
         }
         b.fitness = b.fitness_layer[..kl].iter().sum::<f64>() / kl as f64;
         b.cn = cn_at(h);
-        b.pulse_sum = s0 * libm::exp(-h / tc);
+        b.pulse_sum = s0 * crate::math::exp(-h / tc);
         b.since_pulse_s += h;
         b.t_s += h;
     }

@@ -169,7 +169,7 @@ pub fn step(params: &EmgParams, state: &mut EmgState, activation: f64, stim_on: 
     let mut new_sample = false;
     // complete the window when its duration is reached (half a sample of tolerance)
     if state.window_elapsed_s >= s.rms_window_s - 0.5 * dt_s {
-        state.last_emg_uv = libm::sqrt(state.sum_square_uv2 / state.window_count as f64);
+        state.last_emg_uv = crate::math::sqrt(state.sum_square_uv2 / state.window_count as f64);
         state.sum_square_uv2 = 0.0;
         state.window_count = 0;
         state.window_elapsed_s = 0.0;
@@ -205,7 +205,7 @@ mod tests {
                 }
             }
             assert_eq!(n, 400);
-            let rms = libm::sqrt(sum / n as f64);
+            let rms = crate::math::sqrt(sum / n as f64);
             let want = p.expected_rms_uv(u);
             assert!((rms - want).abs() / want < 0.02, "u {u}: {rms} vs {want}");
             assert!(rms > prev);

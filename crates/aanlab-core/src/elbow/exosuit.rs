@@ -43,7 +43,6 @@
 //! - sheath friction μ = 0.1 over a total bend β = π rad (capstan law for Bowden cables, e.g.
 //!   Schiele et al. 2006, IROS, "Bowden cable actuator for force-feedback exoskeletons") — *chosen*.
 //! - load cell range 20 kg × g = 196.1 N (ZNLBM-1, E-Sec 2.1.1), noise σ = 0.2 N — *chosen*.
-use crate::elementary;
 use crate::math::cold_path;
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::elbow::noise::Gauss;
@@ -199,7 +198,7 @@ impl ExosuitParams {
 
     /// Proximal and distal anchor positions (m) in the upper-arm frame for elbow angle θ.
     pub fn anchors(&self, theta_rad: f64) -> ([f64; 2], [f64; 2]) {
-        self.anchors_sc(elementary::sin(theta_rad), elementary::cos(theta_rad))
+        self.anchors_sc(crate::math::sin(theta_rad), crate::math::cos(theta_rad))
     }
 
     /// [`Self::anchors`] from (sin θ, cos θ).
@@ -221,7 +220,7 @@ impl ExosuitParams {
 
     /// (L(θ), P(θ)) from one evaluation of the anchor geometry, m.
     pub fn geometry(&self, theta_rad: f64) -> (f64, f64) {
-        self.geometry_sc(elementary::sin(theta_rad), elementary::cos(theta_rad))
+        self.geometry_sc(crate::math::sin(theta_rad), crate::math::cos(theta_rad))
     }
 
     /// [`Self::geometry`] from (sin θ, cos θ).
@@ -229,7 +228,7 @@ impl ExosuitParams {
     pub fn geometry_sc(&self, sn: f64, cs: f64) -> (f64, f64) {
         let (p, d) = self.anchors_sc(sn, cs);
         let (ux, uy) = (p[0] - d[0], p[1] - d[1]);
-        let l = libm::sqrt(ux * ux + uy * uy);
+        let l = crate::math::sqrt(ux * ux + uy * uy);
         let arm = if l < 1e-9 { 0.0 } else { (d[0] * uy - d[1] * ux) / l };
         (l, arm)
     }
@@ -241,7 +240,7 @@ impl ExosuitParams {
     pub fn geometry_or_rest_sc(&self, sn: f64, cs: f64) -> (f64, f64) {
         let (p, d) = self.anchors_sc(sn, cs);
         let (ux, uy) = (p[0] - d[0], p[1] - d[1]);
-        let l = libm::sqrt(ux * ux + uy * uy);
+        let l = crate::math::sqrt(ux * ux + uy * uy);
         if l >= 1e-9 {
             (l, (d[0] * uy - d[1] * ux) / l)
         } else if l.is_nan() {
@@ -274,7 +273,7 @@ impl ExosuitParams {
     /// Torque limit while motoring at output speed ω: `τ_peak max(0, 1 − |ω|/ω_0)`, N·m.
     #[inline(always)]
     fn motoring_limit_nm(&self, speed_rad_per_s: f64) -> f64 {
-        self.spec.peak_torque_nm * (1.0 - libm::fabs(speed_rad_per_s) * self.inv_no_load_speed).max(0.0)
+        self.spec.peak_torque_nm * (1.0 - crate::math::fabs(speed_rad_per_s) * self.inv_no_load_speed).max(0.0)
     }
 }
 
@@ -408,15 +407,15 @@ pub fn motor_side_tension_n(params: &ExosuitParams, tension_n: f64, speed_rad_pe
     // smoothed sign of the sheath slip, tanh(y) = 1 − 2/(1 + e^{2y}) (one exponential instead of
     // libm's tanh; absolute error ≲ 2e-16, all the capstan ratio needs)
     let y = params.slip_gain * speed_rad_per_s;
-    let slip = 1.0 - 2.0 / (1.0 + elementary::exp(2.0 * y));
-    tension_n * elementary::exp(params.friction_exponent * slip)
+    let slip = 1.0 - 2.0 / (1.0 + crate::math::exp(2.0 * y));
+    tension_n * crate::math::exp(params.friction_exponent * slip)
 }
 
 /// Advance motor and cable by `dt_s`. Allocation-free. Non-finite inputs are replaced by safe
 /// values (speed command 0, angle/velocity 0 for the geometry) so the plant stays finite.
 pub fn step(params: &ExosuitParams, state: &mut ExosuitState, input: &ExosuitInput, dt_s: f64) -> ExosuitOutput {
     let theta = if input.theta_rad.is_finite() { input.theta_rad } else { 0.0 };
-    step_sc(params, state, input, dt_s, elementary::sin_cos(theta))
+    step_sc(params, state, input, dt_s, crate::math::sincos(theta))
 }
 
 /// [`step`] with (sin θ, cos θ) of the input angle supplied by the caller (a loop that already has
@@ -551,7 +550,7 @@ mod tests {
         let (l0, p0) = p.geometry_sc(0.0, 1.0);
         assert_eq!(p.geometry_or_rest_sc(f64::NAN, f64::NAN), (l0, p0));
         for th in [0.0, 0.4, 1.3, 2.5] {
-            let (s, c) = (elementary::sin(th), elementary::cos(th));
+            let (s, c) = (crate::math::sin(th), crate::math::cos(th));
             assert_eq!(p.geometry_or_rest_sc(s, c), p.geometry_sc(s, c));
         }
         // a NaN angle through step_sc with NaN (sin, cos) equals step, which uses θ = 0
@@ -621,7 +620,7 @@ mod tests {
             assert!((out.motor_speed_rad_per_s - w).abs() < 1e-9, "step {k}");
             assert!(out.motor_torque_nm.abs() <= p.spec().peak_torque_nm + 1e-12);
             let t = (k + 1) as f64 * dt;
-            let cont = 5.0 * (1.0 - libm::exp(-wbw * t));
+            let cont = 5.0 * (1.0 - crate::math::exp(-wbw * t));
             assert!((w - cont).abs() < 0.2, "t {t}: {w} vs first-order {cont}");
         }
     }

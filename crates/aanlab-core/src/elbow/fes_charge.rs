@@ -19,7 +19,6 @@
 //! (`aanlab.elbow.calibration`, SciPy `curve_fit`).
 // `!(x > 0.0)` is deliberately true for NaN: non-finite inputs take the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
-use crate::elementary;
 use crate::error::{in_range, positive, ParamError};
 
 /// Hard upper bound of every pulse width this crate commands (µs): the thesis' maximum PW
@@ -73,7 +72,7 @@ impl FesCurve {
         positive("fes_curve.b_per_us", b_per_us, "> 0 1/µs")?;
         positive("fes_curve.c", c, "> 0")?;
         in_range("fes_curve.pw_max_us", pw_max_us, 1e-9, PW_LIMIT_US, "0 < pw_max ≤ 500 µs")?;
-        let tau_max_nm = a_nm / (c + elementary::exp(-b_per_us * pw_max_us));
+        let tau_max_nm = a_nm / (c + crate::math::exp(-b_per_us * pw_max_us));
         Ok(Self { a_nm, b_per_us, c, pw_max_us, tau_max_nm })
     }
 
@@ -91,7 +90,7 @@ impl FesCurve {
     /// E-Eq 2.6: FES torque (N·m) elicited by a pulse width (µs).
     #[inline]
     pub fn torque_nm(&self, pw_us: f64) -> f64 {
-        self.a_nm / (self.c + elementary::exp(-self.b_per_us * pw_us))
+        self.a_nm / (self.c + crate::math::exp(-self.b_per_us * pw_us))
     }
 
     /// E-Eq 2.7, unclamped: the PW (µs) of a torque (N·m). Defined for
@@ -105,7 +104,7 @@ impl FesCurve {
         if arg <= 0.0 {
             return f64::INFINITY;
         }
-        -elementary::ln(arg) / self.b_per_us
+        -crate::math::log(arg) / self.b_per_us
     }
 
     /// E-Eq 2.8 with the clamp: the PW (µs, in [0, pw_max]) commanded for a reference FES torque
@@ -124,7 +123,7 @@ impl FesCurve {
             }
             f64::INFINITY
         } else {
-            -elementary::ln(arg) / self.b_per_us
+            -crate::math::log(arg) / self.b_per_us
         };
         let off = if pw_offset_us.is_finite() { pw_offset_us } else { 0.0 };
         let pw = base + off * tau_ref_fes_nm / self.tau_max_nm;
@@ -224,7 +223,7 @@ impl CalibrationParams {
     }
 
     fn n_levels_f(&self) -> f64 {
-        libm::floor((self.pw_end_us - self.pw_start_us) / self.pw_step_us + 1e-9) + 1.0
+        crate::math::floor((self.pw_end_us - self.pw_start_us) / self.pw_step_us + 1e-9) + 1.0
     }
 
     /// Number of PW levels of the schedule (25 for the thesis).
@@ -328,7 +327,7 @@ impl CalibrationSweep {
     /// Output: the PW (µs) to stimulate with during the next tick (0 at rest and when done).
     /// The exosuit must be off (motor disabled) for the whole sweep (E-Sec 2.2.5).
     pub fn step(&mut self, theta_rad: f64, theta_dot_rad_s: f64) -> f64 {
-        let sin = if theta_rad.is_finite() { elementary::sin(theta_rad) } else { f64::NAN };
+        let sin = if theta_rad.is_finite() { crate::math::sin(theta_rad) } else { f64::NAN };
         self.step_sin(theta_rad, theta_dot_rad_s, sin)
     }
 
@@ -458,7 +457,7 @@ mod tests {
         while !s.done() {
             // quasi-static "plant": the arm sits where gravity balances the curve's torque
             let tau = truth.torque_nm(pw_prev).min(0.99 * mgl);
-            let theta = if pw_prev > 0.0 { libm::asin(tau / mgl) } else { 0.0 };
+            let theta = if pw_prev > 0.0 { crate::math::asin(tau / mgl) } else { 0.0 };
             let pw = s.step(theta, 0.0);
             assert!((0.0..=500.0).contains(&pw));
             if pw > 0.0 {

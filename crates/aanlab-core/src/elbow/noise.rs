@@ -316,7 +316,7 @@ impl Gauss {
             // signed uniform in [−1, 1) from the top 53 bits (disjoint from the layer bits);
             // the value is below 2^53, so the conversion goes through i64 (one instruction)
             let u = ((bits >> 11) as i64) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0;
-            if libm::fabs(u) < ZIG_RATIO[i] {
+            if crate::math::fabs(u) < ZIG_RATIO[i] {
                 return u * ZIG_X[i];
             }
             if let Some(x) = Self::wedge_or_tail(rng, i, u) {
@@ -332,8 +332,8 @@ impl Gauss {
         if i == 0 {
             // Marsaglia 1964: x = −ln(U1)/R, y = −ln(U2), accept when 2y > x²; U in (0, 1]
             loop {
-                let x = -libm::log(1.0 - rng.uniform()) * ZIG_INV_R;
-                let y = -libm::log(1.0 - rng.uniform());
+                let x = -crate::math::log(1.0 - rng.uniform()) * ZIG_INV_R;
+                let y = -crate::math::log(1.0 - rng.uniform());
                 if 2.0 * y > x * x {
                     return Some(if u < 0.0 { -(ZIG_R + x) } else { ZIG_R + x });
                 }
@@ -342,7 +342,7 @@ impl Gauss {
         // layer i spans heights f(x_i) … f(x_{i+1}) over [0, x_i]: accept below the density
         let x = u * ZIG_X[i];
         let y = ZIG_F[i] + rng.uniform() * (ZIG_F[i + 1] - ZIG_F[i]);
-        if y < libm::exp(-0.5 * x * x) { Some(x) } else { None }
+        if y < crate::math::exp(-0.5 * x * x) { Some(x) } else { None }
     }
 }
 
@@ -389,7 +389,7 @@ mod tests {
         let n = 1_000_000;
         let mut xs: std::vec::Vec<f64> = (0..n).map(|_| g.next(&mut r)).collect();
         xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        let phi = |x: f64| 0.5 * (1.0 + libm::erf(x / core::f64::consts::SQRT_2));
+        let phi = |x: f64| 0.5 * (1.0 + crate::math::erf(x / core::f64::consts::SQRT_2));
         let mut worst: f64 = 0.0;
         for k in -40..=40 {
             let x = k as f64 * 0.1;
@@ -399,7 +399,7 @@ mod tests {
         assert!(worst < 0.0016, "Kolmogorov distance {worst}");
         let tail = xs.iter().filter(|v| v.abs() > ZIG_R).count() as f64 / n as f64;
         let want = 2.0 * (1.0 - phi(ZIG_R));
-        assert!((tail - want).abs() < 5.0 * libm::sqrt(want / n as f64), "tail {tail} vs {want}");
+        assert!((tail - want).abs() < 5.0 * crate::math::sqrt(want / n as f64), "tail {tail} vs {want}");
         assert!(xs[0] < -ZIG_R && xs[n - 1] > ZIG_R);
     }
 
@@ -412,7 +412,7 @@ mod tests {
         for i in 1..128 {
             let area = ZIG_X[i] * (ZIG_F[i + 1] - ZIG_F[i]);
             assert!((area - v).abs() < 1e-10, "layer {i}: {area} vs {v}");
-            assert!((ZIG_F[i] - libm::exp(-0.5 * ZIG_X[i] * ZIG_X[i])).abs() < 1e-15);
+            assert!((ZIG_F[i] - crate::math::exp(-0.5 * ZIG_X[i] * ZIG_X[i])).abs() < 1e-15);
         }
         assert_eq!(ZIG_X[1], ZIG_R);
         assert_eq!(ZIG_X[128], 0.0);

@@ -45,7 +45,6 @@
 //!
 //! Allocation-free: the loop allocates nothing; records go to an [`ElbowSink`](crate::elbow::session::ElbowSink) (the test
 //! `tests/elbow_session_no_alloc.rs` counts allocations).
-use crate::elementary;
 use crate::math::cold_path;
 use crate::elbow::arm::{self, ArmInput, ArmParams, ArmState};
 use crate::elbow::controller::{AngleHint, Condition, ElbowController, ElbowControllerParams, ElbowObs, EventKind, Phase};
@@ -852,7 +851,7 @@ fn stop_check_from(fault_at: f64, rep_complete_all: bool, rep_started: f64, brea
         return f64::NEG_INFINITY;
     }
     let latest = rep_started.max(break_start);
-    latest + max_rep_s - 1e-6 * (1.0 + libm::fabs(latest) + max_rep_s)
+    latest + max_rep_s - 1e-6 * (1.0 + crate::math::fabs(latest) + max_rep_s)
 }
 
 /// Fit E-Eq 2.6 `τ = a / (c + exp(−b PW))` to calibration points by Levenberg–Marquardt on
@@ -887,15 +886,15 @@ pub fn fit_fes_curve(pw_us: &[f64], tau_nm: &[f64]) -> Option<(f64, f64, f64, f6
         pw_half = 250.0;
     }
     let c0 = 0.01f64;
-    let b0 = libm::log(1.0 / c0) / pw_half;
+    let b0 = crate::math::log(1.0 / c0) / pw_half;
     let a0 = 1.02 * tmax * c0;
-    let mut x = [libm::log(a0), libm::log(b0), libm::log(c0)];
+    let mut x = [crate::math::log(a0), crate::math::log(b0), crate::math::log(c0)];
     let cost = |x: &[f64; 3]| -> f64 {
-        let (a, b, c) = (elementary::exp(x[0]), elementary::exp(x[1]), elementary::exp(x[2]));
+        let (a, b, c) = (crate::math::exp(x[0]), crate::math::exp(x[1]), crate::math::exp(x[2]));
         let mut s = 0.0;
         for i in 0..n {
             if ok(i) {
-                let r = a / (c + elementary::exp(-b * pw_us[i])) - tau_nm[i];
+                let r = a / (c + crate::math::exp(-b * pw_us[i])) - tau_nm[i];
                 s += r * r;
             }
         }
@@ -904,14 +903,14 @@ pub fn fit_fes_curve(pw_us: &[f64], tau_nm: &[f64]) -> Option<(f64, f64, f64, f6
     let mut f = cost(&x);
     let mut lambda = 1e-3;
     for _ in 0..200 {
-        let (a, b, c) = (elementary::exp(x[0]), elementary::exp(x[1]), elementary::exp(x[2]));
+        let (a, b, c) = (crate::math::exp(x[0]), crate::math::exp(x[1]), crate::math::exp(x[2]));
         let mut jtj = [[0.0f64; 3]; 3];
         let mut jtr = [0.0f64; 3];
         for i in 0..n {
             if !ok(i) {
                 continue;
             }
-            let e = elementary::exp(-b * pw_us[i]);
+            let e = crate::math::exp(-b * pw_us[i]);
             let d = c + e;
             let model = a / d;
             let r = model - tau_nm[i];
@@ -957,9 +956,9 @@ pub fn fit_fes_curve(pw_us: &[f64], tau_nm: &[f64]) -> Option<(f64, f64, f64, f6
 }
 
 fn finish(x: [f64; 3], f: f64, count: usize) -> Option<(f64, f64, f64, f64)> {
-    let (a, b, c) = (elementary::exp(x[0]), elementary::exp(x[1]), elementary::exp(x[2]));
+    let (a, b, c) = (crate::math::exp(x[0]), crate::math::exp(x[1]), crate::math::exp(x[2]));
     if a.is_finite() && b.is_finite() && c.is_finite() && f.is_finite() {
-        Some((a, b, c, libm::sqrt(f / count as f64)))
+        Some((a, b, c, crate::math::sqrt(f / count as f64)))
     } else {
         None
     }
@@ -1044,11 +1043,11 @@ impl ElbowSession {
         let cal = cal.validated()?;
         FesCurve::new(spec.fes_curve_abc[0], spec.fes_curve_abc[1], spec.fes_curve_abc[2], PW_LIMIT_US)?;
         let dt_s = ctrl.dt_s;
-        let period = libm::round(1.0 / (spec.stim_frequency_hz * dt_s));
+        let period = crate::math::round(1.0 / (spec.stim_frequency_hz * dt_s));
         let pulse_period_ticks = if period < 1.0 { 1 } else { period as u64 };
         in_range("session.current_margin", spec.current_margin, 0.1, 10.0, "in [0.1, 10]")?;
         let muscle_k = AdvanceConsts::new(&muscle, dt_s);
-        let train_sigma = libm::sqrt(libm::log1p(spec.fes_train_cv * spec.fes_train_cv));
+        let train_sigma = crate::math::sqrt(crate::math::log1p(spec.fes_train_cv * spec.fes_train_cv));
         let mut session = Self { spec, subject, arm, muscle, exo, ctrl, cal, dt_s, pulse_period_ticks, train_sigma,
                                  current_amp: subject.current_amp(), muscle_k, capacity_rested_nm: f64::NAN };
         let rest = Ding2007State::rest(&session.muscle);
@@ -1091,11 +1090,11 @@ impl ElbowSession {
         } else if theta_rad >= core::f64::consts::FRAC_PI_2 {
             r1
         } else {
-            r0 + (r1 - r0) * elementary::sin(theta_rad)
+            r0 + (r1 - r0) * crate::math::sin(theta_rad)
         }
     }
 
-    /// [`Self::biceps_moment_arm_m`] with `sin_theta = elementary::sin(theta_rad)` given (the
+    /// [`Self::biceps_moment_arm_m`] with `sin_theta = crate::math::sin(theta_rad)` given (the
     /// plant's cached sin θ; bit-identical result, one sine less per tick).
     #[inline]
     fn biceps_moment_arm_sin(&self, theta_rad: f64, sin_theta: f64) -> f64 {
@@ -1121,7 +1120,7 @@ impl ElbowSession {
     /// tuning and the capacity tests of every session run it).
     pub fn steady_fes_torque_nm(&self, state: &Ding2007State, pw_us: f64, current_amp: f64) -> f64 {
         let Ok(pulse) = Pulse::new(pw_us.clamp(0.0, PW_LIMIT_US) * 1e-6, current_amp) else { return f64::NAN };
-        let n = libm::ceil(2.0 / self.dt_s) as u64;
+        let n = crate::math::ceil(2.0 / self.dt_s) as u64;
         let peak = ding2007::frozen_train_peak_n(&self.muscle, state, &self.muscle_k, pulse, self.pulse_period_ticks, n, n * 3 / 4);
         peak * self.biceps_moment_arm_m(core::f64::consts::FRAC_PI_2)
     }
@@ -1149,10 +1148,10 @@ impl ElbowSession {
             return (self.subject.current_amp(), tau_ref);
         }
         let lambda = need / tau_ref;
-        let norm = libm::tanh(m.recruit_slope_per_amp * (m.current_ref_amp - m.current_sat_amp)) + m.recruit_offset;
+        let norm = crate::math::tanh(m.recruit_slope_per_amp * (m.current_ref_amp - m.current_sat_amp)) + m.recruit_offset;
         let x = lambda * norm - m.recruit_offset;
         let x = x.clamp(-0.999_999, 0.999_999);
-        let i = m.current_sat_amp + libm::atanh(x) / m.recruit_slope_per_amp;
+        let i = m.current_sat_amp + crate::math::atanh(x) / m.recruit_slope_per_amp;
         (i.clamp(0.0, 0.2), tau_ref)
     }
 
@@ -1182,7 +1181,7 @@ impl ElbowSession {
             // a new train: its torque factor, lognormal with mean 1 (E[e^{σz − σ²/2}] = 1)
             cold_path();
             let z = pl.train_gauss.next(&mut pl.train_rng);
-            pl.train_gain = elementary::exp(self.train_sigma * z - 0.5 * self.train_sigma * self.train_sigma);
+            pl.train_gain = crate::math::exp(self.train_sigma * z - 0.5 * self.train_sigma * self.train_sigma);
         }
         pl.stim_was_on = stim_on;
         let pulse = if stim_on && pl.pulse_phase == 0 {
@@ -1235,7 +1234,7 @@ impl ElbowSession {
                     theta_rad: pl.arm.theta_rad,
                     theta_dot_rad_per_s: pl.arm.theta_dot_rad_per_s,
                 };
-                // `pl.sc` is `elementary::sin_cos(θ)` here (NaN for a non-finite θ, which
+                // `pl.sc` is `crate::math::sincos(θ)` here (NaN for a non-finite θ, which
                 // `step_sc` takes as θ = 0)
                 let geometry = match geometry {
                     Some(g) => g,
@@ -1254,9 +1253,9 @@ impl ElbowSession {
         };
         arm::step_sin(&self.arm, &mut pl.arm, &input, dt, pl.sc.0);
         // without the exosuit (calibration, rest, post-test) only sin θ is read: `elementary::sin`
-        // is bit-identical to `elementary::sin_cos(θ).0` (same kernels) and skips the cosine; cos θ is
+        // is bit-identical to `crate::math::sincos(θ).0` (same kernels) and skips the cosine; cos θ is
         // refreshed when the exosuit is donned (see `run`)
-        pl.sc = if motor.is_some() { elementary::sin_cos(pl.arm.theta_rad) } else { (elementary::sin(pl.arm.theta_rad), f64::NAN) };
+        pl.sc = if motor.is_some() { crate::math::sincos(pl.arm.theta_rad) } else { (crate::math::sin(pl.arm.theta_rad), f64::NAN) };
         pl.tick += 1;
         pl.pulse_phase += 1;
         if pl.pulse_phase == self.pulse_period_ticks {
@@ -1340,7 +1339,7 @@ impl ElbowSession {
             emg: EmgState::new(emg_seed),
             emg_out: emg::EmgOutput::default(),
             subj: SubjectState::new(subj_seed),
-            sc: elementary::sin_cos(theta0),
+            sc: crate::math::sincos(theta0),
             stim_pw_us: 0.0,
             stim_since_cmd_s: 0.0,
             train_gain: 1.0,
@@ -1406,7 +1405,7 @@ impl ElbowSession {
             let [a, b, c] = summary.curve_abc;
             sink.event(&ElbowEventRecord { t_s: pl.t_s, segment: 0, rep: 0, code: ElbowEventCode::CalibrationDone, a, b, c });
             // the subject rests (muscle recovers) while the exosuit is put on: EMG readable again
-            let rest_ticks = libm::ceil(self.cal.rest_s / dt) as u64;
+            let rest_ticks = crate::math::ceil(self.cal.rest_s / dt) as u64;
             Self::clear_outputs(&mut pl);
             for _ in 0..rest_ticks {
                 self.plant_step(&mut pl, Some(0.0), None, None, 0.0, false);
@@ -1437,7 +1436,7 @@ impl ElbowSession {
         // FES condition: "the exosuit cable was slack and the motor turned off" (E-Sec 3.1)
         pl.exo.cable_detached = !motor_on;
         pl.exo_out = ExosuitOutput::default();
-        pl.sc = elementary::sin_cos(pl.arm.theta_rad);
+        pl.sc = crate::math::sincos(pl.arm.theta_rad);
         let t0 = pl.t_s;
         summary.t_trial_start_s = t0;
         let t0_ctl = ctl.state().t_s;
@@ -1585,7 +1584,7 @@ impl ElbowSession {
                         rep_rec = ElbowRep {
                             rep: cur_rep,
                             requested_deg: requested(cur_rep),
-                            triggered_deg: libm::round(triggered_rad.to_degrees()),
+                            triggered_deg: crate::math::round(triggered_rad.to_degrees()),
                             attempts,
                             t_start_s: break_start,
                             t_trigger_s: te,
@@ -1621,8 +1620,8 @@ impl ElbowSession {
                     rep_rec.t_end_s = pl.t_s;
                     rep_rec.complete = true;
                     let n = rep_rec.traj_n.max(1) as f64;
-                    rep_rec.rmse_angle_deg = libm::sqrt(rep_sums.0 / n).to_degrees();
-                    rep_rec.rmse_torque_nm = libm::sqrt(rep_sums.1 / n);
+                    rep_rec.rmse_angle_deg = crate::math::sqrt(rep_sums.0 / n).to_degrees();
+                    rep_rec.rmse_torque_nm = crate::math::sqrt(rep_sums.1 / n);
                     sink.rep(&rep_rec);
                     summary.reps_completed += 1;
                     next_rep = cur_rep + 1;
@@ -1668,7 +1667,7 @@ impl ElbowSession {
             if pl.stim_pw_us > max_pw_us {
                 max_pw_us = pl.stim_pw_us;
             }
-            let mt = libm::fabs(pl.exo_out.motor_torque_nm);
+            let mt = crate::math::fabs(pl.exo_out.motor_torque_nm);
             if mt > max_motor_torque_nm {
                 max_motor_torque_nm = mt;
             }
@@ -1676,7 +1675,7 @@ impl ElbowSession {
             let in_traj = phase == Phase::Flexion && cs.t_phase_s <= traj_end_s;
             let tau_act = if in_traj || record { self.arm_torque(&pl) } else { 0.0 };
             if phase != Phase::Break {
-                let p_abs = libm::fabs(pl.exo_out.motor_power_w) * dt;
+                let p_abs = crate::math::fabs(pl.exo_out.motor_power_w) * dt;
                 if cur_rep >= 1 && (phase == Phase::Flexion || phase == Phase::Compensation || phase == Phase::Extension) {
                     rep_rec.motor_work_total_j += p_abs;
                     if cmd.pw_us > rep_rec.max_pw_us {
@@ -1770,8 +1769,8 @@ impl ElbowSession {
                     if in_progress {
                         rep_rec.t_end_s = pl.t_s;
                         let n = rep_rec.traj_n.max(1) as f64;
-                        rep_rec.rmse_angle_deg = libm::sqrt(rep_sums.0 / n).to_degrees();
-                        rep_rec.rmse_torque_nm = libm::sqrt(rep_sums.1 / n);
+                        rep_rec.rmse_angle_deg = crate::math::sqrt(rep_sums.0 / n).to_degrees();
+                        rep_rec.rmse_torque_nm = crate::math::sqrt(rep_sums.1 / n);
                         rep_rec.gain_fes_next = cs.gain_fes_next;
                         rep_rec.pw_offset_us = cs.pw_offset_us;
                         sink.rep(&rep_rec);
@@ -1815,8 +1814,8 @@ impl ElbowSession {
         if summary.end != SessionEnd::Completed && cur_rep >= 1 && rep_rec.rep == cur_rep && !rep_rec.complete {
             rep_rec.t_end_s = pl.t_s;
             let n = rep_rec.traj_n.max(1) as f64;
-            rep_rec.rmse_angle_deg = libm::sqrt(rep_sums.0 / n).to_degrees();
-            rep_rec.rmse_torque_nm = libm::sqrt(rep_sums.1 / n);
+            rep_rec.rmse_angle_deg = crate::math::sqrt(rep_sums.0 / n).to_degrees();
+            rep_rec.rmse_torque_nm = crate::math::sqrt(rep_sums.1 / n);
             rep_rec.gain_fes_next = ctl.state().gain_fes_next;
             rep_rec.pw_offset_us = ctl.state().pw_offset_us;
             sink.rep(&rep_rec);
@@ -1855,7 +1854,7 @@ mod tests {
         let mut tau = [0.0; 25];
         for i in 0..25 {
             pw[i] = 20.0 * (i + 1) as f64;
-            tau[i] = a / (c + libm::exp(-b * pw[i]));
+            tau[i] = a / (c + crate::math::exp(-b * pw[i]));
         }
         let (fa, fb, fc, rmse) = fit_fes_curve(&pw, &tau).unwrap();
         assert!(rmse < 1e-8, "rmse {rmse}");
@@ -1920,7 +1919,7 @@ mod tests {
         spec.biceps_moment_arm_ext_m = 0.022;
         let s = ElbowSession::new(spec).unwrap();
         assert!((s.biceps_moment_arm_m(0.0) - 0.022).abs() < 1e-12);
-        assert!((s.biceps_moment_arm_m(0.5) - (0.022 + 0.018 * libm::sin(0.5))).abs() < 1e-12);
+        assert!((s.biceps_moment_arm_m(0.5) - (0.022 + 0.018 * crate::math::sin(0.5))).abs() < 1e-12);
         assert!((s.biceps_moment_arm_m(core::f64::consts::FRAC_PI_2) - 0.040).abs() < 1e-12);
         assert!((s.biceps_moment_arm_m(2.0) - 0.040).abs() < 1e-12);
     }
@@ -1984,12 +1983,12 @@ mod tests {
         }
         // one per level that makes force: 140 … 500 µs (below pd0 = 131.4 µs there is none)
         assert_eq!(factors.len(), 19, "one factor per calibration level with force");
-        let sigma = libm::sqrt(libm::log1p(0.04));
-        let logs: std::vec::Vec<f64> = factors.iter().map(|f| libm::log(*f)).collect();
+        let sigma = crate::math::sqrt(crate::math::log1p(0.04));
+        let logs: std::vec::Vec<f64> = factors.iter().map(|f| crate::math::log(*f)).collect();
         let n = logs.len() as f64;
         let mean = logs.iter().sum::<f64>() / n;
-        let sd = libm::sqrt(logs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0));
-        assert!((mean + 0.5 * sigma * sigma).abs() < 3.0 * sigma / libm::sqrt(n), "mean log {mean}");
+        let sd = crate::math::sqrt(logs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0));
+        assert!((mean + 0.5 * sigma * sigma).abs() < 3.0 * sigma / crate::math::sqrt(n), "mean log {mean}");
         assert!(sd > 0.6 * sigma && sd < 1.4 * sigma, "sd of log {sd} vs sigma {sigma}");
     }
 

@@ -40,7 +40,6 @@
 //! - inter-subject variability: median-1 log-normal scale factors of muscle strength (σ 0.25),
 //!   fatigue rate (σ 0.30), EMG amplitude (σ 0.30) and EMG baseline (σ 0.30), clipped to [0.5, 2];
 //!   the FES session applies the muscle factors to the Ding 2007 model (A_rest, fatigue rates).
-use crate::elementary;
 use crate::elbow::arm::ArmParams;
 use crate::elbow::emg::{EmgParams, EmgSpec};
 use crate::error::{in_range, non_negative, positive, ParamError};
@@ -147,7 +146,7 @@ pub struct SubjectSpec {
 }
 
 fn lognormal(rng: &mut Rng, sd: f64) -> f64 {
-    elementary::exp(sd * rng.normal()).clamp(0.5, 2.0)
+    crate::math::exp(sd * rng.normal()).clamp(0.5, 2.0)
 }
 
 impl SubjectSpec {
@@ -220,8 +219,8 @@ fn extra_torque_of(s: &SubjectSpec, extra: f64) -> f64 {
 
 #[inline]
 fn ou_constants(spec: &SubjectSpec, dt_s: f64) -> (f64, f64) {
-    let a = elementary::exp(-dt_s / spec.tone_time_constant_s);
-    (a, spec.tone_torque_sd_nm * libm::sqrt(1.0 - a * a))
+    let a = crate::math::exp(-dt_s / spec.tone_time_constant_s);
+    (a, spec.tone_torque_sd_nm * crate::math::sqrt(1.0 - a * a))
 }
 
 impl SubjectParams {
@@ -332,7 +331,7 @@ pub fn begin_attempt(params: &SubjectParams, state: &mut SubjectState, level: In
         IntentLevel::Deg60 => s.target_ratio_60,
         IntentLevel::Deg90 => s.target_ratio_90,
     };
-    let r = aim * elementary::exp(s.ratio_log_sd * state.rng.normal());
+    let r = aim * crate::math::exp(s.ratio_log_sd * state.rng.normal());
     let rest = params.resting_emg_uv();
     let u_plateau = params.emg.activation_for_rms(r * rest);
     let extra = (u_plateau - s.tone_activation).max(0.0);
@@ -403,7 +402,7 @@ mod tests {
         let mean = |f: &dyn Fn(&SubjectInfo) -> f64| E_TABLE_3_1.iter().map(f).sum::<f64>() / n;
         let sd = |f: &dyn Fn(&SubjectInfo) -> f64| {
             let m = mean(f);
-            libm::sqrt(E_TABLE_3_1.iter().map(|s| (f(s) - m) * (f(s) - m)).sum::<f64>() / (n - 1.0))
+            crate::math::sqrt(E_TABLE_3_1.iter().map(|s| (f(s) - m) * (f(s) - m)).sum::<f64>() / (n - 1.0))
         };
         assert!((mean(&|s| s.age_years as f64) - 27.0).abs() < 1e-9);
         assert!((sd(&|s| s.age_years as f64) - 2.53).abs() < 0.005);

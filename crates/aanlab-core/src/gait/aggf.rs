@@ -21,8 +21,8 @@ use crate::math::Vec2;
 
 /// Shape factor A(β) = [Γ(3/β)/Γ(1/β)]^(β/2) of the generalised Gaussian.
 pub fn shape_factor(beta: f64) -> f64 {
-    let r = libm::tgamma(3.0 / beta) / libm::tgamma(1.0 / beta);
-    libm::pow(r, 0.5 * beta)
+    let r = crate::math::tgamma(3.0 / beta) / crate::math::tgamma(1.0 / beta);
+    crate::math::pow(r, 0.5 * beta)
 }
 
 /// One-dimensional peak-normalised AGGF. `A(β)` is computed once at construction.
@@ -55,7 +55,7 @@ impl Aggf1 {
     pub fn from_half_width(mu: f64, w_left: f64, w_right: f64, beta: f64) -> Result<Self, ParamError> {
         positive("aggf.half_width_left", w_left, "> 0 m")?;
         positive("aggf.half_width_right", w_right, "> 0 m")?;
-        let s3 = libm::sqrt(3.0);
+        let s3 = crate::math::sqrt(3.0);
         Self::new(mu, w_left / s3, w_right / s3, beta)
     }
 
@@ -67,22 +67,22 @@ impl Aggf1 {
     /// Peak-normalised value `g(e) ∈ (0, 1]`, 1 at `e = μ`.
     ///
     /// `z^β` by [`pow_int`] for integer β ≤ 16 (the default 8 is three squarings instead of a
-    /// ≈ 280-instruction `libm::pow`), and the exponential by [`crate::elementary::exp`]: both
-    /// within a few ulp of libm, rounding-level differences of `g`.
+    /// ≈ 280-instruction `crate::math::pow`; within a few ulp of it, a rounding-level difference
+    /// of `g`).
     #[inline]
     pub fn value(&self, e: f64) -> f64 {
         let d = e - self.mu;
         let s = if d < 0.0 { self.sigma_left } else { self.sigma_right };
-        let z = libm::fabs(d) / s;
+        let z = crate::math::fabs(d) / s;
         // β is a public field: test it here rather than caching the integer case
         let n = self.beta as u32;
-        let zb = if n as f64 == self.beta && n <= 16 { pow_int(z, n) } else { libm::pow(z, self.beta) };
-        crate::elementary::exp(-self.a_beta * zb)
+        let zb = if n as f64 == self.beta && n <= 16 { pow_int(z, n) } else { crate::math::pow(z, self.beta) };
+        crate::math::exp(-self.a_beta * zb)
     }
 }
 
 /// `x^n` by binary exponentiation (squarings and multiplies, `x^0 = 1`): within `n/2` ulp of
-/// `libm::pow` for n ≤ 16 (tested); ±∞, NaN, 0 and overflow behave as in `pow` for x ≥ 0.
+/// `crate::math::pow` for n ≤ 16 (tested); ±∞, NaN, 0 and overflow behave as in `pow` for x ≥ 0.
 #[inline]
 pub fn pow_int(mut x: f64, mut n: u32) -> f64 {
     let mut r = 1.0;
@@ -171,17 +171,17 @@ mod tests {
         for n in 0..=16u32 {
             for i in 0..=400 {
                 let x = i as f64 * 0.01; // 0 … 4: the z = |e|/σ of the weighting
-                let (a, b) = (pow_int(x, n), libm::pow(x, n as f64));
+                let (a, b) = (pow_int(x, n), crate::math::pow(x, n as f64));
                 assert!((a - b).abs() <= 0.5 * n.max(1) as f64 * f64::EPSILON * b, "{x}^{n}: {a} vs {b}");
             }
             for x in [f64::INFINITY, 1e300] {
-                assert_eq!(pow_int(x, n), libm::pow(x, n as f64), "{x}^{n}");
+                assert_eq!(pow_int(x, n), crate::math::pow(x, n as f64), "{x}^{n}");
             }
             if n > 0 {
                 assert!(pow_int(f64::NAN, n).is_nan());
             }
         }
-        // non-integer and large β keep libm::pow; both paths agree at rounding level
+        // non-integer and large β keep crate::math::pow; both paths agree at rounding level
         let a = Aggf1::new(0.0, 0.01, 0.01, 8.0).unwrap();
         let mut b = a;
         b.beta = 8.0 + 1e-12; // libm path, A(β) unchanged

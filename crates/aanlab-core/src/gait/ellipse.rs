@@ -50,7 +50,7 @@ pub const DEFAULT_DET_TOL: f64 = 1e-6;
 pub fn equivalent_endpoint_stiffness(g: &LegGeometry, k_q: &Mat2, q: &Vec2, det_tol: f64) -> Option<Mat2> {
     let j = jacobian(g, q);
     let det = j.determinant();
-    if !det.is_finite() || libm::fabs(det) < det_tol {
+    if !det.is_finite() || crate::math::fabs(det) < det_tol {
         return None;
     }
     let ji = j.try_inverse()?;
@@ -61,12 +61,12 @@ pub fn equivalent_endpoint_stiffness(g: &LegGeometry, k_q: &Mat2, q: &Vec2, det_
 /// Angle between an ellipse major axis (given as an angle, rad) and an error vector, folded to
 /// [0, π/2] because an axis has no sign. NaN for a zero or non-finite error.
 pub fn alignment_angle(axis_angle_rad: f64, e: &Vec2) -> f64 {
-    let n = libm::hypot(e.x, e.y);
+    let n = crate::math::hypot(e.x, e.y);
     if !(n > 0.0) || !n.is_finite() || !axis_angle_rad.is_finite() {
         return f64::NAN;
     }
-    let raw = libm::atan2(e.y, e.x) - axis_angle_rad;
-    let d = raw - PI * libm::floor(raw / PI);
+    let raw = crate::math::atan2(e.y, e.x) - axis_angle_rad;
+    let d = raw - PI * crate::math::floor(raw / PI);
     if d > FRAC_PI_2 { PI - d } else { d }
 }
 
@@ -118,7 +118,7 @@ mod tests {
         assert!((alignment_angle(0.0, &Vec2::new(-1.0, 0.0))).abs() < 1e-12);
         assert!((alignment_angle(0.0, &Vec2::new(0.0, -2.0)) - FRAC_PI_2).abs() < 1e-12);
         assert!((alignment_angle(0.1, &Vec2::new(1.0, 1.0)) - (core::f64::consts::FRAC_PI_4 - 0.1)).abs() < 1e-12);
-        assert!((alignment_angle(1.4, &Vec2::new(1.0, -0.2)) - (PI - 1.4 - libm::atan(0.2))).abs() < 1e-12);
+        assert!((alignment_angle(1.4, &Vec2::new(1.0, -0.2)) - (PI - 1.4 - crate::math::atan(0.2))).abs() < 1e-12);
         assert!(alignment_angle(0.0, &Vec2::zeros()).is_nan());
         let pts = [Vec2::new(0.1, 0.0), Vec2::new(0.0, 0.1)];
         let mut out = [Vec2::zeros(); 2];

@@ -200,8 +200,8 @@ pub struct HybridAanSnapshot {
 #[inline]
 pub fn sqrtm_spd(a: &Mat2) -> Mat2 {
     let a = 0.5 * (a + a.transpose());
-    let s = libm::sqrt(a.determinant().max(0.0));
-    let t = libm::sqrt((a.trace() + 2.0 * s).max(0.0));
+    let s = crate::math::sqrt(a.determinant().max(0.0));
+    let t = crate::math::sqrt((a.trace() + 2.0 * s).max(0.0));
     if t > 0.0 { (a + s * Mat2::identity()) / t } else { Mat2::zeros() }
 }
 
@@ -248,7 +248,7 @@ impl HybridAan {
         let p = &self.params;
         let kx = p.m_k * k_bar;
         let mut kx = 0.5 * (kx + kx.transpose()); // L-Eq 19
-        let g = libm::sqrt((kx[(0, 0)] * kx[(1, 1)]).max(0.0));
+        let g = crate::math::sqrt((kx[(0, 0)] * kx[(1, 1)]).max(0.0));
         let bound = g - p.rho_fraction * g; // L-Eq 22–23
         let off = kx[(0, 1)].clamp(-bound, bound);
         kx[(0, 1)] = off;
@@ -288,7 +288,7 @@ impl HybridAan {
             return;
         }
         let f = if f.is_finite() { f.clamp(0.0, 1.0) } else { 1.0 };
-        let alpha = if e.x.is_finite() && e.y.is_finite() { libm::atan2(e.y, e.x) } else { 0.0 };
+        let alpha = if e.x.is_finite() && e.y.is_finite() { crate::math::atan2(e.y, e.x) } else { 0.0 };
         let r = rotation(alpha);
         let gk = Mat2::new(self.params.g_k.x, 0.0, 0.0, self.params.g_k.y);
         let kb = self.params.gamma * self.state.k_bar[w] + f * (r * gk * r.transpose());
@@ -424,7 +424,7 @@ mod tests {
         let mut a = HybridAan::new(HybridAanParams::default()).unwrap();
         let alpha = 0.7;
         for _ in 0..400 {
-            a.update_window(2, &Vec2::new(libm::cos(alpha), libm::sin(alpha)), 1.0);
+            a.update_window(2, &Vec2::new(crate::math::cos(alpha), crate::math::sin(alpha)), 1.0);
         }
         let r = rotation(alpha);
         let expect = r * Mat2::new(1.0, 0.0, 0.0, 0.1) * r.transpose();
@@ -439,7 +439,7 @@ mod tests {
             let w = (rng.uniform() * 12.0) as usize;
             let ang = rng.uniform_in(-3.0, 3.0);
             let f = rng.uniform();
-            a.update_window(w, &Vec2::new(libm::cos(ang), libm::sin(ang)), f);
+            a.update_window(w, &Vec2::new(crate::math::cos(ang), crate::math::sin(ang)), f);
             let (k, b) = a.gains(w);
             assert_eq!(k[(0, 1)], k[(1, 0)]);
             let (_, kmin, _) = sym_eig2(k);

@@ -188,7 +188,7 @@ impl JointAan {
     /// Weighting f = tanh(excess / scale), per joint.
     #[inline]
     pub fn weight(excess: &Vec2, scale: &Vec2) -> Vec2 {
-        Vec2::new(libm::tanh(excess.x.max(0.0) / scale.x), libm::tanh(excess.y.max(0.0) / scale.y))
+        Vec2::new(crate::math::tanh(excess.x.max(0.0) / scale.x), crate::math::tanh(excess.y.max(0.0) / scale.y))
     }
 
     /// Apply L-Eq 5–6 to one window given the weighted errors f1, f2 ∈ [0, 1].
@@ -322,7 +322,7 @@ mod tests {
         a.accumulate(0, &Vec2::new(0.9 * d, d + 1f64.to_radians()), &Vec2::zeros());
         a.end_cycle();
         assert_eq!(a.state.last_f_k[0].x, 0.0);
-        assert!((a.state.last_f_k[0].y - libm::tanh(1.0)).abs() < 1e-12);
+        assert!((a.state.last_f_k[0].y - crate::math::tanh(1.0)).abs() < 1e-12);
         assert_eq!(joint_window(0.999), 29);
         assert_eq!(joint_window(0.0), 0);
         assert_eq!(joint_window(f64::NAN), 0);

@@ -11,7 +11,7 @@
 //!
 //! `det J = L1 L2 sin q2`: singular at full knee extension.
 use crate::error::{positive, ParamError};
-use crate::elementary::sin_cos;
+use crate::math::sincos;
 use crate::math::{Mat2, Vec2};
 
 /// Lengths and foot points of the leg: everything kinematics needs.
@@ -45,15 +45,15 @@ impl LegGeometry {
 /// Knee position (m).
 #[inline]
 pub fn knee_position(g: &LegGeometry, q: &Vec2) -> Vec2 {
-    let (s1, c1) = sin_cos(q.x);
+    let (s1, c1) = sincos(q.x);
     Vec2::new(g.thigh_length_m * s1, -g.thigh_length_m * c1)
 }
 
 /// Ankle (end-point) position `x(q)` (m), design.md 3.1.
 #[inline]
 pub fn ankle_position(g: &LegGeometry, q: &Vec2) -> Vec2 {
-    let (s1, c1) = sin_cos(q.x);
-    let (s12, c12) = sin_cos(q.x - q.y);
+    let (s1, c1) = sincos(q.x);
+    let (s12, c12) = sincos(q.x - q.y);
     Vec2::new(
         g.thigh_length_m * s1 + g.shank_length_m * s12,
         -g.thigh_length_m * c1 - g.shank_length_m * c12,
@@ -63,8 +63,8 @@ pub fn ankle_position(g: &LegGeometry, q: &Vec2) -> Vec2 {
 /// Jacobian `J = ∂x/∂q` of the ankle position (m/rad).
 #[inline]
 pub fn jacobian(g: &LegGeometry, q: &Vec2) -> Mat2 {
-    let (s1, c1) = sin_cos(q.x);
-    let (s12, c12) = sin_cos(q.x - q.y);
+    let (s1, c1) = sincos(q.x);
+    let (s12, c12) = sincos(q.x - q.y);
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
     Mat2::new(l1 * c1 + l2 * c12, -l2 * c12, l1 * s1 + l2 * s12, -l2 * s12)
 }
@@ -73,8 +73,8 @@ pub fn jacobian(g: &LegGeometry, q: &Vec2) -> Mat2 {
 /// `ẍ = J q̈ + J̇ q̇`.
 #[inline]
 pub fn jacobian_dot_qd(g: &LegGeometry, q: &Vec2, qd: &Vec2) -> Vec2 {
-    let (s1, c1) = sin_cos(q.x);
-    let (s12, c12) = sin_cos(q.x - q.y);
+    let (s1, c1) = sincos(q.x);
+    let (s12, c12) = sincos(q.x - q.y);
     let w1 = qd.x;
     let w12 = qd.x - qd.y;
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
@@ -93,7 +93,7 @@ pub fn ankle_velocity(g: &LegGeometry, q: &Vec2, qd: &Vec2) -> Vec2 {
 #[inline]
 pub fn shank_point(g: &LegGeometry, q: &Vec2, local: &Vec2) -> Vec2 {
     let ankle = ankle_position(g, q);
-    let (s, c) = sin_cos(q.x - q.y);
+    let (s, c) = sincos(q.x - q.y);
     // Shank frame: x_f = (cos φ, sin φ), y_f (up the shank) = (−sin φ, cos φ), φ = q1 − q2.
     Vec2::new(ankle.x + c * local.x - s * local.y, ankle.y + s * local.x + c * local.y)
 }
@@ -126,10 +126,10 @@ pub fn inverse_kinematics(g: &LegGeometry, ankle: &Vec2) -> Option<Vec2> {
     if !(-1.0..=1.0).contains(&c2) {
         return None;
     }
-    let q2 = libm::acos(c2);
+    let q2 = crate::math::acos(c2);
     // angle of the hip→ankle line from the downward vertical
-    let beta = libm::atan2(ankle.x, -ankle.y);
-    let psi = libm::atan2(l2 * libm::sin(q2), l1 + l2 * c2);
+    let beta = crate::math::atan2(ankle.x, -ankle.y);
+    let psi = crate::math::atan2(l2 * crate::math::sin(q2), l1 + l2 * c2);
     Some(Vec2::new(beta + psi, q2))
 }
 
@@ -154,7 +154,7 @@ mod tests {
                 let fd = (ankle_position(&g, &(q + dq)) - ankle_position(&g, &(q - dq))) / (2.0 * h);
                 assert!((fd - j.column(k)).norm() < 1e-8);
             }
-            let det = g.thigh_length_m * g.shank_length_m * libm::sin(b);
+            let det = g.thigh_length_m * g.shank_length_m * crate::math::sin(b);
             assert!((j.determinant() - det).abs() < 1e-12);
             let p = Vec2::new(0.1, -0.03);
             let jp = shank_point_jacobian(&g, &q, &p);

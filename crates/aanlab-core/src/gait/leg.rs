@@ -36,7 +36,7 @@
 //! ```
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::gait::kinematics::LegGeometry;
-use crate::elementary::{sin_cos, sin_cos2};
+use crate::math::sincos;
 use crate::math::{Mat2, Vec2};
 
 /// Winter 2009 Table 4.1: thigh (greater trochanter–knee) mass / body mass.
@@ -253,10 +253,10 @@ impl LegParams {
         thigh.validate(Which::Thigh)?;
         shank.validate(Which::Shank)?;
         let g = LegGeometry::new(geometry.thigh_length_m, geometry.shank_length_m, geometry.heel_m, geometry.toe_m)?;
-        if libm::fabs(thigh.length_m - g.thigh_length_m) > 1e-9 * g.thigh_length_m {
+        if crate::math::fabs(thigh.length_m - g.thigh_length_m) > 1e-9 * g.thigh_length_m {
             return Err(ParamError { field: "thigh.length_m", value: thigh.length_m, allowed: "equal to geometry.thigh_length_m" });
         }
-        if libm::fabs(shank.length_m - g.shank_length_m) > 1e-9 * g.shank_length_m {
+        if crate::math::fabs(shank.length_m - g.shank_length_m) > 1e-9 * g.shank_length_m {
             return Err(ParamError { field: "shank.length_m", value: shank.length_m, allowed: "equal to geometry.shank_length_m" });
         }
         non_negative("gravity_m_per_s2", gravity_m_per_s2, ">= 0 m/s^2")?;
@@ -305,7 +305,7 @@ impl LegParams {
         let rs = WINTER_LEG_GYRATION_FRACTION * l2;
         let mf = WINTER_FOOT_MASS_FRACTION * bm;
         let x_mt2 = (MT2_FROM_HEEL_FRACTION - a.ankle_from_heel_fraction) * lf;
-        let foot_len = libm::hypot(x_mt2, hf);
+        let foot_len = crate::math::hypot(x_mt2, hf);
         let rf = WINTER_FOOT_GYRATION_FRACTION * foot_len;
         let mo2 = a.orthosis_shank_mass_kg;
         let shank_parts = [
@@ -356,7 +356,7 @@ impl LegTrig {
     pub fn new(q: &Vec2) -> Self {
         // both angles in one two-lane evaluation (the same bits as the kinematics module's
         // `sin_cos` of each)
-        let ((s1, c1), (sp, cp)) = sin_cos2(q.x, q.x - q.y);
+        let ((s1, c1), (sp, cp)) = (sincos(q.x), sincos(q.x - q.y));
         Self { s1, c1, sp, cp, s2: s1 * cp - c1 * sp, c2: c1 * cp + s1 * sp }
     }
 }
@@ -489,8 +489,8 @@ pub fn kinetic_energy(p: &LegParams, q: &Vec2, qd: &Vec2) -> f64 {
 #[inline]
 pub fn potential_energy(p: &LegParams, q: &Vec2) -> f64 {
     let g = p.gravity_m_per_s2;
-    let (s1, c1) = sin_cos(q.x);
-    let (sp, cp) = sin_cos(q.x - q.y);
+    let (s1, c1) = sincos(q.x);
+    let (sp, cp) = sincos(q.x - q.y);
     let t = &p.thigh;
     let s = &p.shank;
     // CoM heights: y = −c cos θ + d sin θ (segment frame: axis (sin θ, −cos θ), forward (cos θ, sin θ))
@@ -507,8 +507,8 @@ pub fn mechanical_energy(p: &LegParams, q: &Vec2, qd: &Vec2) -> f64 {
 
 /// World position of a segment's CoM (m): index 0 thigh, 1 shank+foot.
 pub fn com_position(p: &LegParams, q: &Vec2, segment: usize) -> Vec2 {
-    let (s1, c1) = sin_cos(q.x);
-    let (sp, cp) = sin_cos(q.x - q.y);
+    let (s1, c1) = sincos(q.x);
+    let (sp, cp) = sincos(q.x - q.y);
     let t = &p.thigh;
     let s = &p.shank;
     if segment == 0 {
@@ -670,14 +670,14 @@ mod tests {
         assert!((p.geometry.thigh_length_m - 0.245 * h).abs() < 1e-12);
         assert!((p.geometry.shank_length_m - 0.246 * h).abs() < 1e-12);
         assert!((p.thigh.com_from_proximal_m - 0.433 * 0.245 * h).abs() < 1e-12);
-        let rg = libm::sqrt(p.thigh.inertia_about_com_kg_m2 / p.thigh.mass_kg);
+        let rg = crate::math::sqrt(p.thigh.inertia_about_com_kg_m2 / p.thigh.mass_kg);
         assert!((rg - 0.323 * 0.245 * h).abs() < 1e-12);
         // Winter Table 4.1 also lists the combined "foot and leg" (knee–medial malleolus):
         // mass 0.061 M, CoM 0.606 L from the knee, radius of gyration 0.416 L about the CoM.
         // Our lump (different foot placement) must agree to a few percent.
         let l2 = p.geometry.shank_length_m;
-        let c = libm::hypot(p.shank.com_from_proximal_m, p.shank.com_perpendicular_m) / l2;
-        let rg2 = libm::sqrt(p.shank.inertia_about_com_kg_m2 / p.shank.mass_kg) / l2;
+        let c = crate::math::hypot(p.shank.com_from_proximal_m, p.shank.com_perpendicular_m) / l2;
+        let rg2 = crate::math::sqrt(p.shank.inertia_about_com_kg_m2 / p.shank.mass_kg) / l2;
         assert!((c - 0.606).abs() / 0.606 < 0.05, "combined CoM fraction {c}");
         assert!((rg2 - 0.416).abs() / 0.416 < 0.10, "combined gyration fraction {rg2}");
         // foot points: sole 0.039 H below the ankle, foot length 0.152 H

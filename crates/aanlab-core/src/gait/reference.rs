@@ -105,8 +105,8 @@ impl FourierSeries {
             let theta = TAU * j as f64 / mf;
             for k in 0..n_harmonics {
                 let arg = theta * (k + 1) as f64;
-                s.a[k] += 2.0 / mf * f * libm::cos(arg);
-                s.b[k] += 2.0 / mf * f * libm::sin(arg);
+                s.a[k] += 2.0 / mf * f * crate::math::cos(arg);
+                s.b[k] += 2.0 / mf * f * crate::math::sin(arg);
             }
         }
         Ok(s)
@@ -140,7 +140,7 @@ impl FourierSeries {
     /// `(f, df/du, d²f/du²)` at phase `u` (derivatives per unit phase, i.e. per cycle).
     #[inline]
     pub fn eval(&self, u: f64) -> (f64, f64, f64) {
-        let (s1, c1) = libm::sincos(TAU * u);
+        let (s1, c1) = crate::math::sincos(TAU * u);
         let (mut s, mut c) = (s1, c1);
         let (mut f, mut d1, mut d2) = (self.a0, 0.0, 0.0);
         for k in 0..self.n {
@@ -178,14 +178,10 @@ fn rotate_harmonics(cg: &mut [f64; 4], sg: &mut [f64; 4], c4: f64, s4: f64) {
     }
 }
 
-/// `(sin 2πu, cos 2πu)` by [`crate::elementary::sin_cos`]: 2πu = π + 2π(u − ½), and for the
-/// phases u ∈ [0, 1) the argument |2π(u − ½)| ≤ π lies in the table range (≈ 40 instructions
-/// instead of ≈ 100 for `libm::sincos` with its argument reduction); sin, cos(π + y) = −sin, −cos y.
-/// Within 1e-15 absolute of `libm::sincos(2πu)` (tested): the roundings of the two arguments.
+/// `(sin 2πu, cos 2πu)` of a gait phase u (fraction of the cycle).
 #[inline]
 fn sin_cos_turn(u: f64) -> (f64, f64) {
-    let (s, c) = crate::elementary::sin_cos(TAU * (u - 0.5));
-    (-s, -c)
+    crate::math::sincos(TAU * u)
 }
 
 /// One evaluation of the reference at a time instant: everything the loop needs.
@@ -361,7 +357,7 @@ impl ReferenceGait {
     #[inline]
     pub fn phase(&self, t_s: f64) -> f64 {
         let x = t_s / self.period_s;
-        let p = x - libm::floor(x);
+        let p = x - crate::math::floor(x);
         if p >= 1.0 { 0.0 } else { p }
     }
 
@@ -401,7 +397,7 @@ impl ReferenceGait {
     /// Mean curves only at time `t_s`: [`Self::sample`]'s `q`, `q̇`, `q̈` (same recurrence, to
     /// rounding) without the SD series (`sd` = 0). For the subject's intended path, which needs
     /// no SD: half the multiply-adds of [`Self::sample`], and the table sin/cos
-    /// ([`sin_cos_turn`]) instead of `libm::sincos` (≤ 2 ulp apart: rounding-level differences).
+    /// ([`sin_cos_turn`]) instead of `crate::math::sincos` (≤ 2 ulp apart: rounding-level differences).
     #[inline]
     pub fn sample_mean(&self, t_s: f64) -> ReferenceSample {
         self.sample_mean_inlined(t_s)
@@ -458,7 +454,7 @@ impl ReferenceGait {
         let pk = &self.packed;
         // cos/sin of kθ for the four harmonics of a group (k = 4g+1 … 4g+4), advanced by 4θ per
         // group: four independent angle-addition chains, n/4 long.
-        let (s1, c1) = libm::sincos(TAU * u);
+        let (s1, c1) = crate::math::sincos(TAU * u);
         let (mut cg, mut sg, c4, s4) = harmonic_seeds(s1, c1);
         // Mean curves (lanes 0, 1) need f, f', f''; SD curves (lanes 2, 3) only f. Coefficients
         // beyond a series' n are zero and MAX_HARMONICS is a multiple of 4, so whole groups are exact.
@@ -611,8 +607,8 @@ mod tests {
         let mut samples = [0.0; 40];
         for (j, s) in samples.iter_mut().enumerate() {
             let u = j as f64 / 40.0;
-            *s = 0.3 + 0.5 * libm::cos(TAU * u) - 0.2 * libm::cos(3.0 * TAU * u)
-                + 0.1 * libm::sin(TAU * u) + 0.7 * libm::sin(2.0 * TAU * u) + 0.05 * libm::sin(3.0 * TAU * u);
+            *s = 0.3 + 0.5 * crate::math::cos(TAU * u) - 0.2 * crate::math::cos(3.0 * TAU * u)
+                + 0.1 * crate::math::sin(TAU * u) + 0.7 * crate::math::sin(2.0 * TAU * u) + 0.05 * crate::math::sin(3.0 * TAU * u);
         }
         let fit = FourierSeries::fit_uniform(&samples, 6).unwrap();
         assert!((fit.a0() - 0.3).abs() < 1e-12);
@@ -632,7 +628,7 @@ mod tests {
         for i in 0..=20000 {
             let u = i as f64 / 20000.0 * (1.0 - f64::EPSILON);
             let (s, c) = sin_cos_turn(u);
-            let (ls, lc) = libm::sincos(TAU * u);
+            let (ls, lc) = crate::math::sincos(TAU * u);
             worst = worst.max((s - ls).abs()).max((c - lc).abs());
         }
         assert!(worst <= 1e-15, "{worst:e}");
@@ -646,7 +642,7 @@ mod tests {
             let mut direct = s.a0;
             for k in 0..4 {
                 let arg = TAU * (k + 1) as f64 * u;
-                direct += s.a[k] * libm::cos(arg) + s.b[k] * libm::sin(arg);
+                direct += s.a[k] * crate::math::cos(arg) + s.b[k] * crate::math::sin(arg);
             }
             assert!((s.value(u) - direct).abs() < 1e-13);
         }

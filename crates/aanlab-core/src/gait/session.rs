@@ -39,7 +39,7 @@
 //!   clock is periodic with an integer number of ticks per cycle) — no Fourier series per tick;
 //!   the table also holds the swing window and the mid-swing flag of each tick;
 //! - one trigonometry evaluation per tick ([`LegTrig`]: one two-angle
-//!   [`crate::elementary::sin_cos2`]) of the true pose serves the plant's rigid-body terms, the
+//!   [`crate::math::sin_cos2`]) of the true pose serves the plant's rigid-body terms, the
 //!   body-weight support, the ankle/heel/toe kinematics and the contact (a private `FusedPlant`,
 //!   tested against `leg::forward_dynamics` + `contact::treadmill_contact`) *and* the
 //!   controller: the loop hands it `J(q)` and τ_comp in
@@ -305,7 +305,7 @@ impl GaitSessionParams {
         }
         let period = self.reference.period_s();
         let n = period / self.dt_s;
-        let nr = libm::round(n);
+        let nr = crate::math::round(n);
         if (n - nr).abs() > 1e-6 * n || nr < 10.0 {
             return Err(ParamError { field: "session.dt_s", value: self.dt_s, allowed: "a divisor of the gait period (period_s / dt_s an integer >= 10)" });
         }
@@ -571,7 +571,7 @@ impl RefCoeffs {
     #[inline]
     fn eval(&self, u: f64, rate: f64) -> (Vec2, Vec2) {
         const TAU: f64 = 2.0 * core::f64::consts::PI;
-        let (s1, c1) = libm::sincos(TAU * u);
+        let (s1, c1) = crate::math::sincos(TAU * u);
         let (mut s, mut c) = (s1, c1);
         let mut f = self.a0;
         let mut d = Vec2::zeros();
@@ -1056,7 +1056,7 @@ impl GaitSession {
                     acc.q[w] += q;
                     acc.kq[w] += k_q;
                     acc.n[w] += 1;
-                    let en = libm::sqrt(e.x * e.x + e.y * e.y);
+                    let en = crate::math::sqrt(e.x * e.x + e.y * e.y);
                     acc.err_sum += en;
                     acc.err_max = acc.err_max.max(en);
                     acc.swing_ticks += 1;
@@ -1204,7 +1204,7 @@ impl GaitSession {
             swing_contact_ticks: acc.contact_ticks,
             mean_ankle_error_m: acc.err_sum / acc.swing_ticks.max(1) as f64,
             max_ankle_error_m: acc.err_max,
-            rms_joint_error_rad: Vec2::new(libm::sqrt(acc.joint_sq.x / nt), libm::sqrt(acc.joint_sq.y / nt)),
+            rms_joint_error_rad: Vec2::new(crate::math::sqrt(acc.joint_sq.x / nt), crate::math::sqrt(acc.joint_sq.y / nt)),
             faults: self.supervisor.state.fault_count - acc.faults_start,
             saturations: self.supervisor.state.saturation_count - acc.sat_start,
             safe_state: self.supervisor.state.latched,

@@ -395,7 +395,7 @@ pub fn ankle_angle_center(g: &LegGeometry, reference: &ReferenceGait) -> f64 {
     for i in 0..n {
         let smp = reference.sample_phase(i as f64 / n as f64);
         let x = ankle_position(g, &smp.q);
-        s += libm::atan2(x.x, -x.y);
+        s += crate::math::atan2(x.x, -x.y);
     }
     s / n as f64
 }
@@ -411,8 +411,8 @@ fn scale_step_polar(x: &Vec2, v: &Vec2, a: &Vec2, theta_c: f64, s: [f64; 3]) -> 
     let pv = Vec2::new(v.x, -v.y);
     let pa = Vec2::new(a.x, -a.y);
     let r2 = p.norm_squared();
-    let r = libm::sqrt(r2);
-    let theta = crate::elementary::atan2(p.x, p.y);
+    let r = crate::math::sqrt(r2);
+    let theta = crate::math::atan2(p.x, p.y);
     let dot_v = p.dot(&pv);
     let cross_v = p.y * pv.x - p.x * pv.y; // u x' − x u'
     let cross_a = p.y * pa.x - p.x * pa.y;
@@ -425,7 +425,7 @@ fn scale_step_polar(x: &Vec2, v: &Vec2, a: &Vec2, theta_c: f64, s: [f64; 3]) -> 
     let th = theta_c + sc * dt;
     let thd = sc * td + sd * dt;
     let thdd = sc * tdd + 2.0 * sd * td + sdd * dt;
-    let (sn, cs) = crate::elementary::sin_cos(th);
+    let (sn, cs) = crate::math::sincos(th);
     let xs = r * sn;
     let us = r * cs;
     let xd = rd * sn + r * cs * thd;
@@ -538,7 +538,7 @@ pub fn intended(p: &SubjectParams, s: &SubjectState, reference: &ReferenceGait, 
 #[inline]
 fn intended_reach_max(g: &LegGeometry) -> f64 {
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
-    libm::sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * libm::cos(MIN_INTENDED_KNEE_RAD))
+    crate::math::sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * crate::math::cos(MIN_INTENDED_KNEE_RAD))
 }
 
 /// Always inlined: into [`start_cycle`]'s node loop, where the loop-invariant parameter
@@ -586,9 +586,9 @@ fn intended_with(
     }
     // inverse kinematics with the reach clamped at the minimum knee angle
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
-    let r_min = libm::fabs(l1 - l2) + 1e-6;
+    let r_min = crate::math::fabs(l1 - l2) + 1e-6;
     // |x| by a plain square root (|x| ≈ 0.5–0.9 m: no overflow or underflow for hypot to avoid)
-    let rn = libm::sqrt(x.x * x.x + x.y * x.y);
+    let rn = crate::math::sqrt(x.x * x.x + x.y * x.y);
     if rn > r_max || rn < r_min {
         let scale = rn.clamp(r_min, r_max) / rn.max(1e-12);
         x *= scale;
@@ -625,10 +625,10 @@ fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
         return None;
     }
     // sin q2 ≥ 0 on the knee-flexed branch; (1 − c)(1 + c) avoids the cancellation of 1 − c²
-    let s2 = libm::sqrt((1.0 - c2) * (1.0 + c2));
+    let s2 = crate::math::sqrt((1.0 - c2) * (1.0 + c2));
     // q2 = acos c2 as atan2(sin, cos) (the table atan2, a third of libm's acos)
-    let q2 = crate::elementary::atan2(s2, c2);
-    let inv_r = 1.0 / libm::sqrt(r2);
+    let q2 = crate::math::atan2(s2, c2);
+    let inv_r = 1.0 / crate::math::sqrt(r2);
     let (sb, cb) = (x.x * inv_r, -x.y * inv_r);
     let (ss, cs) = (l2 * s2 * inv_r, (l1 + l2 * c2) * inv_r);
     let s1 = sb * cs + cb * ss;
@@ -637,7 +637,7 @@ fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
     let cp = c1 * c2 + s1 * s2;
     // q1 = β + ψ from its own sine and cosine: one atan2 instead of one for β and one for ψ
     // (the hip angle stays well inside (−π, π))
-    Some((Vec2::new(crate::elementary::atan2(s1, c1), q2), LegTrig { s1, c1, sp, cp, s2, c2 }))
+    Some((Vec2::new(crate::math::atan2(s1, c1), q2), LegTrig { s1, c1, sp, cp, s2, c2 }))
 }
 
 /// Ankle position, Jacobian and `J̇ q̇` from one trigonometry (same formulas as
@@ -655,7 +655,7 @@ struct Kin2 {
 impl Kin2 {
     #[inline]
     fn new(g: &LegGeometry, q: &Vec2) -> Self {
-        let ((s1, c1), (s12, c12)) = crate::elementary::sin_cos2(q.x, q.x - q.y);
+        let ((s1, c1), (s12, c12)) = (crate::math::sincos(q.x), crate::math::sincos(q.x - q.y));
         Self { s1, c1, s12, c12, l1: g.thigh_length_m, l2: g.shank_length_m }
     }
     /// From an evaluated [`LegTrig`] (φ = q1 − q2 is the absolute shank angle).
@@ -686,7 +686,7 @@ fn solve2(j: &Mat2, b: &Vec2) -> Vec2 {
     let (a11, a12, a21, a22) = (j[(0, 0)], j[(0, 1)], j[(1, 0)], j[(1, 1)]);
     let mut det = a11 * a22 - a12 * a21;
     let floor = 1e-4;
-    if libm::fabs(det) < floor {
+    if crate::math::fabs(det) < floor {
         det = if det < 0.0 { -floor } else { floor };
     }
     Vec2::new((a22 * b.x - a12 * b.y) / det, (a11 * b.y - a21 * b.x) / det)
@@ -718,7 +718,7 @@ pub fn intended_q_qd_ff(p: &SubjectParams, s: &SubjectState, reference: &Referen
 #[inline]
 pub fn spastic_torque(p: &SubjectParams, qd: &Vec2) -> Vec2 {
     let w = qd.y;
-    let excess = libm::fabs(w) - p.spasticity_threshold_rad_per_s;
+    let excess = crate::math::fabs(w) - p.spasticity_threshold_rad_per_s;
     if excess > 0.0 && p.spasticity_gain_nm_s_per_rad > 0.0 {
         Vec2::new(0.0, -p.spasticity_gain_nm_s_per_rad * excess * if w > 0.0 { 1.0 } else { -1.0 })
     } else {
@@ -873,11 +873,11 @@ mod tests {
             let ph = r.phase(t);
             let sg = (ph - sc) / (1.0 - sc);
             let z = sg / 0.8;
-            let bump = if ph >= sc && z < 1.0 { 64.0 * libm::pow(z * (1.0 - z), 3.0) } else { 0.0 };
+            let bump = if ph >= sc && z < 1.0 { 64.0 * crate::math::pow(z * (1.0 - z), 3.0) } else { 0.0 };
             // independent construction: polar scaling of the reference point, then the bump
-            let th = s.theta_center_rad + 0.8 * (libm::atan2(xr.x, -xr.y) - s.theta_center_rad);
+            let th = s.theta_center_rad + 0.8 * (crate::math::atan2(xr.x, -xr.y) - s.theta_center_rad);
             let rr = xr.norm();
-            let want = Vec2::new(rr * libm::sin(th), -rr * libm::cos(th) - 0.02 * bump);
+            let want = Vec2::new(rr * crate::math::sin(th), -rr * crate::math::cos(th) - 0.02 * bump);
             assert!((it.ankle_m - want).norm() < 1e-9, "t={t}: {} vs {}", it.ankle_m, want);
         }
         // velocities are the time derivative of the intended positions (finite differences)
