@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.aanlab-installed
 SOURCES := $(shell find crates python -name '*.rs' -o -name '*.py' -o -name 'Cargo.toml' 2>/dev/null) pyproject.toml Cargo.toml
 
-.PHONY: setup demo test test-rust test-python bench clean
+.PHONY: setup demo test test-rust test-python bench mutants clean
 
 setup: $(STAMP)
 
@@ -31,6 +31,34 @@ test-python: setup
 bench: setup
 	cargo bench -p aanlab-core
 	$(VENV)/bin/aanlab bench
+
+# Mutation testing of the two safety supervisors (issue 11, item 6): every fault check must be
+# caught by a test when cargo-mutants breaks it. Slow (one incremental build per mutant); not part
+# of `test` nor of CI. Installs cargo-mutants if it is missing. The runs use the `mutants` cargo
+# profile (release without LTO, incremental) and, per mutant, only the fault test binaries named
+# below; the results land in mutants.out/gait/ and mutants.out/elbow/ (outcomes.json, caught.txt,
+# missed.txt, unviable.txt, timeout.txt). Mutants known to be equivalent are excluded, with the
+# reason, in .cargo/mutants.toml.
+#   GAIT_SUPERVISOR       the gait supervisor's file (every function in it is mutated)
+#   ELBOW_SUPERVISOR      the file holding the elbow supervisor; when it moves to its own file
+#                         (e.g. crates/aanlab-core/src/elbow/supervisor.rs), set this and, if the
+#                         whole file is the supervisor, ELBOW_SUPERVISOR_RE to '.'
+#   ELBOW_SUPERVISOR_RE   regex on the mutant names (they contain the function's path) selecting
+#                         the supervisor's functions in that file
+GAIT_SUPERVISOR     ?= crates/aanlab-core/src/safety.rs
+GAIT_SUPERVISOR_TESTS ?= --test gait_supervisor_faults
+ELBOW_SUPERVISOR    ?= crates/aanlab-core/src/elbow/controller.rs
+ELBOW_SUPERVISOR_RE ?= ElbowController::(check_inputs|latch)
+ELBOW_SUPERVISOR_TESTS ?= --test elbow_supervisor_faults
+MUTANTS_JOBS        ?= 1
+MUTANTS_FLAGS       ?= --profile mutants --jobs $(MUTANTS_JOBS) --no-shuffle
+
+mutants:
+	command -v cargo-mutants >/dev/null || cargo install cargo-mutants --locked
+	cargo mutants -p aanlab-core $(MUTANTS_FLAGS) --file $(GAIT_SUPERVISOR) \
+		--output mutants.out/gait -- $(GAIT_SUPERVISOR_TESTS)
+	cargo mutants -p aanlab-core $(MUTANTS_FLAGS) --file $(ELBOW_SUPERVISOR) --re '$(ELBOW_SUPERVISOR_RE)' \
+		--output mutants.out/elbow -- $(ELBOW_SUPERVISOR_TESTS)
 
 clean:
 	rm -rf $(VENV) target out
