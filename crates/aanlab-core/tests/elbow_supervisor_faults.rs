@@ -25,7 +25,19 @@ fn params() -> ElbowControllerParams {
 
 /// A controller in Break at t = 0 with [`params`] and the default FES curve.
 fn controller(condition: Condition) -> ElbowController {
-    ElbowController::new(params(), condition, FesCurve::default()).unwrap()
+    controller_with(condition, |_| {})
+}
+
+/// [`controller`] with some parameters changed (a test that needs a bound it can hit exactly).
+fn controller_with(condition: Condition, change: impl FnOnce(&mut ElbowControllerParams)) -> ElbowController {
+    let mut p = params();
+    change(&mut p);
+    ElbowController::new(p, condition, FesCurve::default()).unwrap()
+}
+
+/// Cable length between the suit's anchors L(θ) (m), E-Eq 2.4's geometry.
+fn cable_length_m(theta_rad: f64) -> f64 {
+    params().cable_length_m(theta_rad)
 }
 
 /// The supervisor limits of [`params`] the tests use, durations in ticks.
@@ -42,6 +54,10 @@ struct Limits {
     stuck_motion_rad_s: f64,
     slack_force_n: f64,
     slack_ticks: usize,
+    slack_min_ref_nm: f64,
+    pulley_radius_m: f64,
+    /// dt/(τ + dt) of the load-cell low-pass of the slack check.
+    load_cell_alpha: f64,
     ack_ticks: usize,
     release_ticks: usize,
     release_velocity_rad_s: f64,
@@ -64,6 +80,9 @@ fn limits() -> Limits {
         stuck_motion_rad_s: p.stuck_motion_rad_s,
         slack_force_n: p.slack_force_n,
         slack_ticks: ticks(p.slack_duration_s),
+        slack_min_ref_nm: p.slack_min_ref_nm,
+        pulley_radius_m: p.pulley_radius_m,
+        load_cell_alpha: p.dt_s / (p.load_cell_filter_tau_s + p.dt_s),
         ack_ticks: ticks(p.ack_timeout_s),
         release_ticks: ticks(p.release_duration_s),
         release_velocity_rad_s: p.release_velocity_rad_s,
@@ -101,7 +120,11 @@ struct Rig {
 
 impl Rig {
     fn new(condition: Condition) -> Self {
-        Rig { c: controller(condition), buf: EventBuf::new(), events: Vec::new(), last: ElbowCommand::OFF }
+        Self::with(controller(condition))
+    }
+
+    fn with(c: ElbowController) -> Self {
+        Rig { c, buf: EventBuf::new(), events: Vec::new(), last: ElbowCommand::OFF }
     }
 
     fn tick(&mut self, o: &ElbowObs) -> ElbowCommand {
@@ -493,11 +516,12 @@ fn slack_cable_while_the_exosuit_should_pull_latches_cable_slack() {
         let t0 = r.c.state().t_s;
         let at = r.run(3 * l.slack_ticks, &obs(theta, 0.0, 0.0));
         assert!(at.is_some(), "{cond:?}: no slack fault");
-        // the filtered reading falls below the slack force within a few filter time constants,
-        // then the slack must last its duration
-        let t = r.c.state().t_s - t0;
-        let d = l.slack_ticks as f64 * l.dt_s;
-        assert!(t >= d && t <= d + 0.3, "{cond:?}: slack fault after {t} s");
+        // the low-passed reading (first order, from 10 N) falls below the slack force after
+        // `below` ticks, then the slack must last its duration
+        let below = (1..).find(|&n| TENSION_N * (1.0 - l.load_cell_alpha).powi(n) < l.slack_force_n).unwrap() as usize;
+        let ticks = ((r.c.state().t_s - t0) / l.dt_s).round() as usize;
+        assert_eq!(at, Some(ticks));
+        assert!(ticks.abs_diff(below + l.slack_ticks) <= 1, "{cond:?}: slack fault after {ticks} ticks, expected {below} + {}", l.slack_ticks);
         assert_latched(&r, FaultCode::CableSlack);
         assert_safe_state_then_reset(&mut r, FaultCode::CableSlack, true);
     }
@@ -523,4 +547,58 @@ fn a_cable_that_is_not_slack_or_not_needed_is_not_a_fault() {
         assert_eq!(r.run(l.slack_ticks - 50, &obs(theta, 0.0, 0.0)), None);
         assert_eq!(r.run(300, &obs(theta, 0.0, TENSION_N)), None);
     }
+}
+
+#[test]
+fn slack_latches_once_the_reel_in_exceeds_the_cable_the_motion_took_up() {
+    // With a 2 m excess the reel-in, not the duration, decides when the slack latches. The
+    // reel-in is the commanded motor velocity (seen in the commands) times the pulley radius,
+    // summed over the slack; the take-up is L(θ at the slack's start) − L(θ): the arm flexes
+    // slowly, shortening the cable path.
+    let l = limits();
+    let excess = 2.0;
+    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.slack_excess_m = excess));
+    let theta0 = 30f64.to_radians();
+    let omega = 0.2;
+    assert_eq!(r.run(20, &obs(theta0, 0.0, TENSION_N)), None);
+    let mut lc = TENSION_N;
+    let (mut slack_ticks, mut reel, mut len0) = (0usize, 0.0, 0.0);
+    for i in 1..=9000 {
+        let theta = theta0 + omega * i as f64 * l.dt_s;
+        let (tau_ref_exo, last) = (r.c.state().tau_ref_exo_nm, r.last);
+        lc += l.load_cell_alpha * (0.0 - lc);
+        if tau_ref_exo > l.slack_min_ref_nm && lc < l.slack_force_n {
+            if slack_ticks == 0 {
+                reel = 0.0;
+                len0 = cable_length_m(theta);
+            }
+            slack_ticks += 1;
+            reel += last.motor_velocity_rad_s * l.pulley_radius_m * l.dt_s;
+        } else {
+            slack_ticks = 0;
+        }
+        let expect = slack_ticks >= l.slack_ticks && reel - (len0 - cable_length_m(theta)) >= excess;
+        r.tick(&obs(theta, omega, 0.0));
+        if expect || r.fault().is_some() {
+            assert!(expect && r.fault().is_some(), "tick {i}: expected {expect}, fault {:?} (slack {slack_ticks} ticks, reel {reel} m, take-up {} m)", r.fault(), len0 - cable_length_m(theta));
+            assert!(slack_ticks > l.slack_ticks + 100, "precondition: the excess decided ({slack_ticks} ticks)");
+            assert!(len0 - cable_length_m(theta) > 0.02, "precondition: the motion took up cable");
+            assert_latched(&r, FaultCode::CableSlack);
+            return;
+        }
+    }
+    panic!("no slack fault (reel {reel} m)");
+}
+
+#[test]
+fn slack_needs_the_exosuit_to_pull_more_than_the_bound() {
+    // with the bound at 0 N·m: the extended arm (no gravity torque, reference exactly 0) is on
+    // the bound, so not a fault; slightly flexed, it is
+    let l = limits();
+    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.slack_min_ref_nm = 0.0));
+    assert_eq!(r.run(2 * l.slack_ticks, &obs(0.0, 0.0, 0.0)), None);
+    assert_eq!(r.c.state().tau_ref_exo_nm, 0.0);
+    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.slack_min_ref_nm = 0.0));
+    assert!(r.run(2 * l.slack_ticks, &obs(0.05, 0.0, 0.0)).is_some());
+    assert_latched(&r, FaultCode::CableSlack);
 }

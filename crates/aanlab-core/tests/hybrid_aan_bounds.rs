@@ -104,3 +104,20 @@ fn off_diagonal_inside_the_bound_is_unchanged() {
     assert!(raw[(0, 1)] != 0.0 && raw[(0, 1)].abs() < 0.9 * geo(&raw));
     assert_eq!(a.device_gains(&k_bar).0, raw);
 }
+
+#[test]
+fn device_damping_is_m_b_times_the_square_root_of_k_bar() {
+    // L-Eq 20–21 with B̄ = √K̄: (Bx / 40)² = K̄ for M_B = 40 I, whatever the bound did to Kx
+    let m_b = HybridAanParams::default().m_b;
+    assert_eq!(m_b, Mat2::new(40.0, 0.0, 0.0, 40.0));
+    for alpha in [0.0, core::f64::consts::FRAC_PI_4, 2.0] {
+        let mut a = aan(default_m_k(), 0.1);
+        adapt(&mut a, alpha);
+        let k_bar = a.state.k_bar[0];
+        let (_, b) = a.device_gains(&k_bar);
+        assert_eq!(b[(0, 1)], b[(1, 0)]);
+        let b_bar = b / 40.0;
+        assert!((b_bar * b_bar - k_bar).norm() <= 1e-12, "α {alpha}: B̄² {:?} vs K̄ {k_bar:?}", b_bar * b_bar);
+        assert!(b[(0, 0)] > 0.0 && b.determinant() > 0.0);
+    }
+}
