@@ -602,3 +602,13 @@ fn slack_needs_the_exosuit_to_pull_more_than_the_bound() {
     assert!(r.run(2 * l.slack_ticks, &obs(0.05, 0.0, 0.0)).is_some());
     assert_latched(&r, FaultCode::CableSlack);
 }
+
+#[test]
+fn the_slack_filter_starts_at_the_first_reading() {
+    // a cable tensioned just above the slack force from the first tick is never slack, also
+    // with a slow (1 s) filter that would take seconds to rise from 0 to the reading
+    let l = limits();
+    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.load_cell_filter_tau_s = 1.0));
+    let f = l.slack_force_n + 0.02;
+    assert_eq!(r.run(2 * l.slack_ticks, &obs(30f64.to_radians(), 0.0, f)), None);
+}
