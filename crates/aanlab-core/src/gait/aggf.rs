@@ -64,37 +64,14 @@ impl Aggf1 {
         self.a_beta
     }
 
-    /// Peak-normalised value `g(e) ∈ (0, 1]`, 1 at `e = μ`.
-    ///
-    /// `z^β` by [`pow_int`] for integer β ≤ 16 (the default 8 is three squarings instead of a
-    /// ≈ 280-instruction `crate::math::pow`; within a few ulp of it, a rounding-level difference
-    /// of `g`).
+    /// Peak-normalised value `g(e) = exp(−A(β) |(e − μ)/σ|^β) ∈ (0, 1]`, 1 at `e = μ`
+    /// (σ = σ_l left of μ, σ_r right of it).
     #[inline]
     pub fn value(&self, e: f64) -> f64 {
         let d = e - self.mu;
         let s = if d < 0.0 { self.sigma_left } else { self.sigma_right };
         let z = crate::math::fabs(d) / s;
-        // β is a public field: test it here rather than caching the integer case
-        let n = self.beta as u32;
-        let zb = if n as f64 == self.beta && n <= 16 { pow_int(z, n) } else { crate::math::pow(z, self.beta) };
-        crate::math::exp(-self.a_beta * zb)
-    }
-}
-
-/// `x^n` by binary exponentiation (squarings and multiplies, `x^0 = 1`): within `n/2` ulp of
-/// `crate::math::pow` for n ≤ 16 (tested); ±∞, NaN, 0 and overflow behave as in `pow` for x ≥ 0.
-#[inline]
-pub fn pow_int(mut x: f64, mut n: u32) -> f64 {
-    let mut r = 1.0;
-    loop {
-        if n & 1 == 1 {
-            r *= x;
-        }
-        n >>= 1;
-        if n == 0 {
-            return r;
-        }
-        x *= x;
+        crate::math::exp(-self.a_beta * crate::math::pow(z, self.beta))
     }
 }
 
@@ -164,31 +141,6 @@ mod tests {
             }
         }
         assert_eq!(f.weight(&Vec2::new(f64::NAN, 0.0)), 1.0);
-    }
-
-    #[test]
-    fn integer_power_matches_libm_pow() {
-        for n in 0..=16u32 {
-            for i in 0..=400 {
-                let x = i as f64 * 0.01; // 0 … 4: the z = |e|/σ of the weighting
-                let (a, b) = (pow_int(x, n), crate::math::pow(x, n as f64));
-                assert!((a - b).abs() <= 0.5 * n.max(1) as f64 * f64::EPSILON * b, "{x}^{n}: {a} vs {b}");
-            }
-            for x in [f64::INFINITY, 1e300] {
-                assert_eq!(pow_int(x, n), crate::math::pow(x, n as f64), "{x}^{n}");
-            }
-            if n > 0 {
-                assert!(pow_int(f64::NAN, n).is_nan());
-            }
-        }
-        // non-integer and large β keep crate::math::pow; both paths agree at rounding level
-        let a = Aggf1::new(0.0, 0.01, 0.01, 8.0).unwrap();
-        let mut b = a;
-        b.beta = 8.0 + 1e-12; // libm path, A(β) unchanged
-        for i in 0..50 {
-            let e = i as f64 * 5e-4;
-            assert!((a.value(e) - b.value(e)).abs() < 1e-9);
-        }
     }
 
     #[test]

@@ -16,11 +16,9 @@
 //! discontinuous Coulomb law (sticking becomes a stiff viscous friction `μN / v_slip`), chosen
 //! because it is cheap and keeps `|F_t| ≤ μ N` exactly.
 use crate::error::{in_range, non_negative, positive, ParamError};
-#[cfg(doc)]
-use crate::gait::kinematics::shank_point_jacobian;
-use crate::gait::kinematics::LegGeometry;
-use crate::gait::leg::{gravity_torque, LegParams, LegTrig};
-use crate::math::{Mat2, Vec2};
+use crate::gait::kinematics::{shank_point, shank_point_jacobian, LegGeometry, LegPose, Pose};
+use crate::gait::leg::{gravity_torque, LegParams};
+use crate::math::Vec2;
 
 /// Treadmill belt and contact model parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -139,62 +137,34 @@ pub fn point_contact_force(t: &TreadmillParams, height: f64, v: &Vec2) -> (Vec2,
     (Vec2::new(-t.friction_coefficient * n * z, n), true)
 }
 
-/// Position and Jacobian of a shank-fixed point from precomputed trigonometry: the same
-/// maths as [`shank_point`] / [`shank_point_jacobian`] (checked against them in the tests),
-/// without re-evaluating sines and cosines per call.
+/// Height above the belt, belt force and joint torque `J_pᵀ F` of one shank-fixed point
+/// (`local` in the shank frame, see [`LegGeometry::heel_m`]) at `(q, q̇)`.
 #[inline]
-fn point_and_jacobian(g: &LegGeometry, tr: &LegTrig, local: &Vec2) -> (Vec2, Mat2) {
-    let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
-    // offset of the point from the ankle in world axes: R(φ) local
-    let px = tr.cp * local.x - tr.sp * local.y;
-    let py = tr.sp * local.x + tr.cp * local.y;
-    let pos = Vec2::new(l1 * tr.s1 + l2 * tr.sp + px, -l1 * tr.c1 - l2 * tr.cp + py);
-    let j = Mat2::new(
-        l1 * tr.c1 + l2 * tr.cp - py,
-        -l2 * tr.cp + py,
-        l1 * tr.s1 + l2 * tr.sp + px,
-        -l2 * tr.sp - px,
-    );
-    (pos, j)
+fn point_contact(t: &TreadmillParams, g: &LegGeometry, q: &LegPose, qd: &Vec2, local: &Vec2) -> (f64, Vec2, bool, Vec2) {
+    let height = shank_point(g, q, local).y - t.belt_height_m;
+    if height >= 0.0 {
+        return (height, Vec2::zeros(), false, Vec2::zeros());
+    }
+    let j = shank_point_jacobian(g, q, local);
+    let (f, c) = point_contact_force(t, height, &(j * qd));
+    (height, f, c, j.transpose() * f)
 }
 
-/// Penalty contact of heel and toe with the belt (see the module docs). Allocation-free; the
-/// trigonometry of `q` is evaluated once.
+/// Penalty contact of heel and toe with the belt (see the module docs). Allocation-free.
 #[inline]
-pub fn treadmill_contact(t: &TreadmillParams, g: &LegGeometry, q: &Vec2, qd: &Vec2) -> ContactOutput {
-    treadmill_contact_trig(t, g, &LegTrig::new(q), qd)
-}
-
-/// [`treadmill_contact`] with the pose's trigonometry already evaluated (share one
-/// [`LegTrig`] with [`crate::gait::leg::forward_dynamics_trig`] in a simulation step).
-#[inline]
-pub fn treadmill_contact_trig(t: &TreadmillParams, g: &LegGeometry, tr: &LegTrig, qd: &Vec2) -> ContactOutput {
-    let (heel, jh) = point_and_jacobian(g, tr, &g.heel_m);
-    let (toe, jt) = point_and_jacobian(g, tr, &g.toe_m);
-    let heel_h = heel.y - t.belt_height_m;
-    let toe_h = toe.y - t.belt_height_m;
-    let mut out = ContactOutput {
-        joint_torque_nm: Vec2::zeros(),
-        heel_force_n: Vec2::zeros(),
-        toe_force_n: Vec2::zeros(),
-        heel_in_contact: false,
-        toe_in_contact: false,
+pub fn treadmill_contact(t: &TreadmillParams, g: &LegGeometry, q: &impl Pose, qd: &Vec2) -> ContactOutput {
+    let pose = q.pose();
+    let (heel_h, heel_f, heel_c, heel_tau) = point_contact(t, g, &pose, qd, &g.heel_m);
+    let (toe_h, toe_f, toe_c, toe_tau) = point_contact(t, g, &pose, qd, &g.toe_m);
+    ContactOutput {
+        joint_torque_nm: heel_tau + toe_tau,
+        heel_force_n: heel_f,
+        toe_force_n: toe_f,
+        heel_in_contact: heel_c,
+        toe_in_contact: toe_c,
         heel_height_m: heel_h,
         toe_height_m: toe_h,
-    };
-    if heel_h < 0.0 {
-        let (f, c) = point_contact_force(t, heel_h, &(jh * qd));
-        out.heel_force_n = f;
-        out.heel_in_contact = c;
-        out.joint_torque_nm += jh.transpose() * f;
     }
-    if toe_h < 0.0 {
-        let (f, c) = point_contact_force(t, toe_h, &(jt * qd));
-        out.toe_force_n = f;
-        out.toe_in_contact = c;
-        out.joint_torque_nm += jt.transpose() * f;
-    }
-    out
 }
 
 /// Body-weight support: a fraction of gravity on the leg carried by the harness
@@ -229,7 +199,7 @@ impl BodyWeightSupport {
 
     /// Joint torque provided by the support (N·m), `fraction · G(q)`; add it to τ.
     #[inline]
-    pub fn support_torque(&self, p: &LegParams, q: &Vec2) -> Vec2 {
+    pub fn support_torque(&self, p: &LegParams, q: &impl Pose) -> Vec2 {
         self.fraction * gravity_torque(p, q)
     }
 }
@@ -237,7 +207,7 @@ impl BodyWeightSupport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gait::kinematics::{shank_point, shank_point_jacobian, shank_point_velocity};
+    use crate::gait::kinematics::{shank_point, shank_point_velocity};
     use crate::gait::leg::{forward_dynamics, AnthropometryInput};
     use crate::rng::Rng;
 
@@ -277,21 +247,6 @@ mod tests {
             }
         }
         assert!(n_contact > 50 && n_free > 50, "both cases sampled: {n_contact} {n_free}");
-    }
-
-    #[test]
-    fn fast_point_kinematics_match_kinematics_module() {
-        let p = leg();
-        let g = &p.geometry;
-        let mut rng = Rng::new(5);
-        for _ in 0..200 {
-            let q = Vec2::new(rng.uniform_in(-2.0, 2.0), rng.uniform_in(-1.0, 2.5));
-            for local in [g.heel_m, g.toe_m, Vec2::new(0.03, 0.1)] {
-                let (pos, j) = point_and_jacobian(g, &LegTrig::new(&q), &local);
-                assert!((pos - shank_point(g, &q, &local)).norm() < 1e-14);
-                assert!((j - shank_point_jacobian(g, &q, &local)).norm() < 1e-14);
-            }
-        }
     }
 
     #[test]

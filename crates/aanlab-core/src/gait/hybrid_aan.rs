@@ -49,8 +49,7 @@ pub const DEFAULT_SWING_WINDOWS: usize = 12;
 /// Window index of a swing progress in [0, 1) for `n` windows (clamped).
 #[inline]
 pub fn swing_window(progress: f64, n: usize) -> usize {
-    // trunc(n σ) clamped to 0..=n−1 (NaN → 0); a u32 (exact for any window count) converts
-    // to f64 in one instruction, a usize in five
+    // trunc(n σ) clamped to 0..=n−1 (NaN → 0)
     let n = n.min(u32::MAX as usize) as u32;
     crate::gait::window_index(progress * n as f64, n.saturating_sub(1))
 }

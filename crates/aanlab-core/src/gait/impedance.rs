@@ -31,7 +31,7 @@
 use crate::error::{non_negative, ParamError};
 use crate::gait::hybrid_aan::{swing_window, HybridAan, HybridAanParams, HybridAanSnapshot};
 use crate::gait::joint_aan::{joint_window, JointAan, JointAanParams, JointAanSnapshot};
-use crate::gait::kinematics::{jacobian, LegGeometry};
+use crate::gait::kinematics::{jacobian, LegGeometry, LegPose, Pose};
 use crate::gait::leg::{bias_torque, gravity_torque, LegParams};
 use crate::math::{Mat2, Vec2};
 
@@ -195,20 +195,12 @@ pub struct GaitObservation {
     pub tau_interaction_nm: Option<Vec2>,
     /// Measured interaction force at the ankle cuff (N), if available.
     pub f_interaction_n: Option<Vec2>,
-    /// Precomputed Jacobian `J(q)` at the *measured* angles `q` (the session evaluates the
-    /// pose's trigonometry once per tick for the plant and passes it on); `None` → computed.
-    /// Must equal [`jacobian`]`(geometry, q)` to rounding.
-    pub jacobian: Option<Mat2>,
-    /// Precomputed robot-dynamics compensation τ_comp at the measured `(q, q̇)` (N·m); `None` →
-    /// computed from `params.robot` and `params.compensation`. Must equal
-    /// [`GaitController::compensation_torque`] to rounding.
-    pub tau_comp_nm: Option<Vec2>,
 }
 
 impl GaitObservation {
     /// Observation without end-point reference or interaction measurements.
     pub fn new(t_s: f64, phase: f64, in_swing: bool, q: Vec2, qd: Vec2, q_ref: Vec2, qd_ref: Vec2) -> Self {
-        Self { t_s, phase, in_swing, q, qd, q_ref, qd_ref, x_ref: None, xd_ref: None, tau_interaction_nm: None, f_interaction_n: None, jacobian: None, tau_comp_nm: None }
+        Self { t_s, phase, in_swing, q, qd, q_ref, qd_ref, x_ref: None, xd_ref: None, tau_interaction_nm: None, f_interaction_n: None }
     }
 }
 
@@ -282,13 +274,6 @@ pub struct GaitController {
     pub state: GaitControllerState,
 }
 
-/// `x.is_finite()` in two instructions (`x − x` is 0 for finite x, NaN for ±∞ and NaN) instead of
-/// the five of the bit test: three uses per tick.
-#[inline(always)]
-fn finite(x: f64) -> bool {
-    x - x == 0.0
-}
-
 #[inline]
 fn smoothstep(u: f64) -> f64 {
     let u = u.clamp(0.0, 1.0);
@@ -324,6 +309,14 @@ impl GaitController {
         self.state.cycles += 1;
     }
 
+    /// The cycle boundary, told by a caller that owns the device clock (the session): run the
+    /// cycle-end AAN updates now ([`Self::end_cycle`]) and forget the last phase, so the step's
+    /// own phase-wrap detection does not fire on the next tick (one update per cycle).
+    pub fn cycle_boundary(&mut self) {
+        self.end_cycle();
+        self.state.last_phase = f64::NAN;
+    }
+
     /// Swing window of a phase.
     #[inline]
     pub fn swing_window_of(&self, phase: f64) -> usize {
@@ -333,7 +326,7 @@ impl GaitController {
 
     /// τ_comp of the robot at (q, q̇).
     #[inline]
-    pub fn compensation_torque(&self, q: &Vec2, qd: &Vec2) -> Vec2 {
+    pub fn compensation_torque(&self, q: &impl Pose, qd: &Vec2) -> Vec2 {
         match (self.params.compensation, &self.params.robot) {
             (Compensation::Gravity, Some(r)) => gravity_torque(r, q),
             (Compensation::GravityCoriolis, Some(r)) => bias_torque(r, q, qd),
@@ -341,16 +334,15 @@ impl GaitController {
         }
     }
 
-    /// One control tick (allocation free). Inlined into the session loop, where the unused
-    /// parts of the command are then never computed or stored.
-    #[inline(always)]
+    /// One control tick (allocation free).
+    #[inline]
     pub fn step(&mut self, obs: &GaitObservation) -> GaitCommand {
         // cycle boundary → AAN updates (once per cycle)
-        let cycle_ended = finite(obs.phase) && finite(self.state.last_phase) && obs.phase + 0.5 < self.state.last_phase;
+        let cycle_ended = obs.phase.is_finite() && self.state.last_phase.is_finite() && obs.phase + 0.5 < self.state.last_phase;
         if cycle_ended {
             self.end_cycle();
         }
-        if finite(obs.phase) {
+        if obs.phase.is_finite() {
             self.state.last_phase = obs.phase;
         }
         if obs.in_swing != self.state.last_in_swing {
@@ -363,10 +355,10 @@ impl GaitController {
         let jw = joint_window(obs.phase);
         let k_q = self.joint.k_q(jw);
         let b_q = self.joint.b_q(jw);
-        let j = match obs.jacobian {
-            Some(j) => j,
-            None => jacobian(g, &obs.q),
-        };
+        // kinematics stage of the measured pose, read by the Jacobian (and through it the ankle)
+        // and the compensation
+        let pose = LegPose::new(&obs.q);
+        let j = jacobian(g, &pose);
         let x = ankle_from_jacobian(&j);
         let (x_ref, xd_ref) = match (obs.x_ref, obs.xd_ref) {
             (Some(a), Some(b)) => (a, b),
@@ -387,7 +379,7 @@ impl GaitController {
         let (k_x, b_x) = self.hybrid.gains(sw);
         let tt = self.params.transfer_time_s;
         let u = if tt > 0.0 { (obs.t_s - self.state.switch_t_s) / tt } else { 1.0 };
-        let w_new = if finite(u) { smoothstep(u) } else { 1.0 };
+        let w_new = if u.is_finite() { smoothstep(u) } else { 1.0 };
         let target = if obs.in_swing { 1.0 } else { 0.0 };
         let w0 = self.state.weight_at_switch;
         let swing_weight = w0 + (target - w0) * w_new;
@@ -408,10 +400,7 @@ impl GaitController {
                 (1.0 - swing_weight) * tau_joint + swing_weight * tau_swing
             }
         };
-        let tau_comp = match obs.tau_comp_nm {
-            Some(t) => t,
-            None => self.compensation_torque(&obs.q, &obs.qd),
-        };
+        let tau_comp = self.compensation_torque(&pose, &obs.qd);
         let in_sw = obs.in_swing;
         GaitCommand {
             tau_nm: tau_imp + tau_comp,
@@ -542,5 +531,24 @@ mod tests {
         assert_eq!(c.hybrid.state.step, 1);
         // the error was outside the deadbands in every window → f > 0 recorded
         assert!(c.hybrid.state.last[5].f > 0.0 && c.hybrid.state.last[5].samples > 0);
+    }
+
+    #[test]
+    fn cycle_boundary_told_by_the_session_updates_once() {
+        // the caller runs the update at its cycle boundary; the wrapped phase of the next tick
+        // must not trigger a second one
+        let mut c = GaitController::new(GaitControllerParams::new(ControlMode::Hybrid, geom())).unwrap();
+        for i in 0..1200 {
+            let t = i as f64 * 1e-3;
+            let ph = t / 1.2;
+            assert!(!c.step(&obs(t, ph, ph >= 0.6)).cycle_ended);
+        }
+        c.cycle_boundary();
+        assert_eq!(c.hybrid.state.step, 1);
+        for i in 1200..1300 {
+            let t = i as f64 * 1e-3;
+            assert!(!c.step(&obs(t, t / 1.2 - 1.0, false)).cycle_ended, "tick {i}");
+        }
+        assert_eq!((c.joint.state.step, c.hybrid.state.step, c.state.cycles), (1, 1, 1));
     }
 }

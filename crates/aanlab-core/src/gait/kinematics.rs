@@ -42,67 +42,132 @@ impl LegGeometry {
     }
 }
 
+/// The kinematics stage of one pose: the sines and cosines of the thigh angle `q1`, the
+/// absolute shank angle `φ = q1 − q2` and the knee angle `q2`, evaluated once and read by every
+/// quantity of that pose (ankle, Jacobian, foot points here; `M`, `C q̇`, `G` in
+/// [`crate::gait::leg`]; the contact) — the per-pose *Data* of the leg, as Pinocchio's `Data`
+/// after `forwardKinematics`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegPose {
+    /// Joint angles [hip, knee] (rad).
+    pub q: Vec2,
+    /// sin q1
+    pub sin_q1: f64,
+    /// cos q1
+    pub cos_q1: f64,
+    /// sin φ, φ = q1 − q2
+    pub sin_phi: f64,
+    /// cos φ
+    pub cos_phi: f64,
+    /// sin q2 = sin q1 cos φ − cos q1 sin φ (q2 = q1 − φ)
+    pub sin_q2: f64,
+    /// cos q2 = cos q1 cos φ + sin q1 sin φ
+    pub cos_q2: f64,
+}
+
+impl LegPose {
+    /// Evaluate the pose `q`: two `sincos`, q2's by the angle-difference identities.
+    #[inline]
+    pub fn new(q: &Vec2) -> Self {
+        let (s1, c1) = sincos(q.x);
+        let (sp, cp) = sincos(q.x - q.y);
+        Self { q: *q, sin_q1: s1, cos_q1: c1, sin_phi: sp, cos_phi: cp, sin_q2: s1 * cp - c1 * sp, cos_q2: c1 * cp + s1 * sp }
+    }
+}
+
+/// A pose the kinematics and dynamics are evaluated at: the joint angles `q` (a `Vec2`, whose
+/// sines and cosines are then evaluated by the call) or an evaluated [`LegPose`] (the kinematics
+/// stage of a tick, shared by several quantities). Every quantity has one function, generic
+/// over this.
+pub trait Pose {
+    /// The pose's kinematics stage.
+    fn pose(&self) -> LegPose;
+}
+
+impl Pose for Vec2 {
+    #[inline]
+    fn pose(&self) -> LegPose {
+        LegPose::new(self)
+    }
+}
+
+impl Pose for LegPose {
+    #[inline]
+    fn pose(&self) -> LegPose {
+        *self
+    }
+}
+
 /// Knee position (m).
 #[inline]
-pub fn knee_position(g: &LegGeometry, q: &Vec2) -> Vec2 {
-    let (s1, c1) = sincos(q.x);
-    Vec2::new(g.thigh_length_m * s1, -g.thigh_length_m * c1)
+pub fn knee_position(g: &LegGeometry, q: &impl Pose) -> Vec2 {
+    let p = q.pose();
+    Vec2::new(g.thigh_length_m * p.sin_q1, -g.thigh_length_m * p.cos_q1)
 }
 
 /// Ankle (end-point) position `x(q)` (m), design.md 3.1.
 #[inline]
-pub fn ankle_position(g: &LegGeometry, q: &Vec2) -> Vec2 {
-    let (s1, c1) = sincos(q.x);
-    let (s12, c12) = sincos(q.x - q.y);
+pub fn ankle_position(g: &LegGeometry, q: &impl Pose) -> Vec2 {
+    let p = q.pose();
     Vec2::new(
-        g.thigh_length_m * s1 + g.shank_length_m * s12,
-        -g.thigh_length_m * c1 - g.shank_length_m * c12,
+        g.thigh_length_m * p.sin_q1 + g.shank_length_m * p.sin_phi,
+        -g.thigh_length_m * p.cos_q1 - g.shank_length_m * p.cos_phi,
     )
 }
 
 /// Jacobian `J = ∂x/∂q` of the ankle position (m/rad).
 #[inline]
-pub fn jacobian(g: &LegGeometry, q: &Vec2) -> Mat2 {
-    let (s1, c1) = sincos(q.x);
-    let (s12, c12) = sincos(q.x - q.y);
+pub fn jacobian(g: &LegGeometry, q: &impl Pose) -> Mat2 {
+    let p = q.pose();
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
-    Mat2::new(l1 * c1 + l2 * c12, -l2 * c12, l1 * s1 + l2 * s12, -l2 * s12)
+    Mat2::new(l1 * p.cos_q1 + l2 * p.cos_phi, -l2 * p.cos_phi, l1 * p.sin_q1 + l2 * p.sin_phi, -l2 * p.sin_phi)
 }
 
 /// `J̇(q, q̇)·q̇`, the velocity-product term of the ankle acceleration (m/s²):
 /// `ẍ = J q̈ + J̇ q̇`.
 #[inline]
-pub fn jacobian_dot_qd(g: &LegGeometry, q: &Vec2, qd: &Vec2) -> Vec2 {
-    let (s1, c1) = sincos(q.x);
-    let (s12, c12) = sincos(q.x - q.y);
+pub fn jacobian_dot_qd(g: &LegGeometry, q: &impl Pose, qd: &Vec2) -> Vec2 {
+    let p = q.pose();
     let w1 = qd.x;
     let w12 = qd.x - qd.y;
     let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
-    Vec2::new(-l1 * s1 * w1 * w1 - l2 * s12 * w12 * w12, l1 * c1 * w1 * w1 + l2 * c12 * w12 * w12)
+    Vec2::new(
+        -l1 * p.sin_q1 * w1 * w1 - l2 * p.sin_phi * w12 * w12,
+        l1 * p.cos_q1 * w1 * w1 + l2 * p.cos_phi * w12 * w12,
+    )
 }
 
 /// Ankle velocity `ẋ = J q̇` (m/s).
 #[inline]
-pub fn ankle_velocity(g: &LegGeometry, q: &Vec2, qd: &Vec2) -> Vec2 {
+pub fn ankle_velocity(g: &LegGeometry, q: &impl Pose, qd: &Vec2) -> Vec2 {
     jacobian(g, q) * qd
 }
 
-/// A point rigid to the shank, given in the shank frame relative to the ankle (see
-/// [`LegGeometry::heel_m`]), in world coordinates (m). At q1 − q2 = 0 the shank points down
-/// and the foot's x axis points forward.
+/// Offset from the ankle of a point rigid to the shank, in world axes (m): `R(φ) local`, with
+/// `local` in the shank frame (see [`LegGeometry::heel_m`]) and the shank frame's axes
+/// `x_f = (cos φ, sin φ)`, `y_f` (up the shank) `= (−sin φ, cos φ)`, `φ = q1 − q2`. At φ = 0 the
+/// shank points down and the foot's x axis points forward.
 #[inline]
-pub fn shank_point(g: &LegGeometry, q: &Vec2, local: &Vec2) -> Vec2 {
-    let ankle = ankle_position(g, q);
-    let (s, c) = sincos(q.x - q.y);
-    // Shank frame: x_f = (cos φ, sin φ), y_f (up the shank) = (−sin φ, cos φ), φ = q1 − q2.
-    Vec2::new(ankle.x + c * local.x - s * local.y, ankle.y + s * local.x + c * local.y)
+pub fn shank_offset(q: &impl Pose, local: &Vec2) -> Vec2 {
+    let p = q.pose();
+    let (s, c) = (p.sin_phi, p.cos_phi);
+    Vec2::new(c * local.x - s * local.y, s * local.x + c * local.y)
 }
 
-/// Velocity of a shank-fixed point (m/s).
+/// A point rigid to the shank (`local` in the shank frame relative to the ankle) in world
+/// coordinates (m): the ankle plus [`shank_offset`].
 #[inline]
-pub fn shank_point_velocity(g: &LegGeometry, q: &Vec2, qd: &Vec2, local: &Vec2) -> Vec2 {
-    let v_ankle = ankle_velocity(g, q, qd);
-    let p = shank_point(g, q, local) - ankle_position(g, q);
+pub fn shank_point(g: &LegGeometry, q: &impl Pose, local: &Vec2) -> Vec2 {
+    let p = q.pose();
+    ankle_position(g, &p) + shank_offset(&p, local)
+}
+
+/// Velocity of a shank-fixed point (m/s): `ẋ + φ̇ × p`, `p` = [`shank_offset`].
+#[inline]
+pub fn shank_point_velocity(g: &LegGeometry, q: &impl Pose, qd: &Vec2, local: &Vec2) -> Vec2 {
+    let pose = q.pose();
+    let v_ankle = ankle_velocity(g, &pose, qd);
+    let p = shank_offset(&pose, local);
     let w = qd.x - qd.y;
     Vec2::new(v_ankle.x - w * p.y, v_ankle.y + w * p.x)
 }
@@ -110,9 +175,10 @@ pub fn shank_point_velocity(g: &LegGeometry, q: &Vec2, qd: &Vec2, local: &Vec2) 
 /// Jacobian of a shank-fixed point w.r.t. q (m/rad); its transpose maps a force at the point
 /// to joint torques.
 #[inline]
-pub fn shank_point_jacobian(g: &LegGeometry, q: &Vec2, local: &Vec2) -> Mat2 {
-    let j = jacobian(g, q);
-    let p = shank_point(g, q, local) - ankle_position(g, q);
+pub fn shank_point_jacobian(g: &LegGeometry, q: &impl Pose, local: &Vec2) -> Mat2 {
+    let pose = q.pose();
+    let j = jacobian(g, &pose);
+    let p = shank_offset(&pose, local);
     // the point rotates with φ = q1 − q2: ∂p/∂φ = (−p_y, p_x); ∂φ/∂q = [1, −1]
     Mat2::new(j[(0, 0)] - p.y, j[(0, 1)] + p.y, j[(1, 0)] + p.x, j[(1, 1)] - p.x)
 }

@@ -35,8 +35,7 @@
 //!        −g m2 (c2 sin φ + d2 cos φ)]
 //! ```
 use crate::error::{in_range, non_negative, positive, ParamError};
-use crate::gait::kinematics::LegGeometry;
-use crate::math::sincos;
+use crate::gait::kinematics::{LegGeometry, Pose};
 use crate::math::{Mat2, Vec2};
 
 /// Winter 2009 Table 4.1: thigh (greater trochanter–knee) mass / body mass.
@@ -332,143 +331,75 @@ impl LegParams {
     }
 }
 
-/// Sines and cosines of `q1`, `φ = q1 − q2` and `q2` from one two-angle [`sin_cos2`]
-/// (`q2 = q1 − φ` by the angle-difference identities).
-#[derive(Debug, Clone, Copy)]
-pub struct LegTrig {
-    /// sin q1
-    pub s1: f64,
-    /// cos q1
-    pub c1: f64,
-    /// sin φ (absolute shank angle)
-    pub sp: f64,
-    /// cos φ
-    pub cp: f64,
-    /// sin q2
-    pub s2: f64,
-    /// cos q2
-    pub c2: f64,
-}
-
-impl LegTrig {
-    /// Trigonometry of the pose `q`.
-    #[inline(always)]
-    pub fn new(q: &Vec2) -> Self {
-        // both angles in one two-lane evaluation (the same bits as the kinematics module's
-        // `sin_cos` of each)
-        let ((s1, c1), (sp, cp)) = (sincos(q.x), sincos(q.x - q.y));
-        Self { s1, c1, sp, cp, s2: s1 * cp - c1 * sp, c2: c1 * cp + s1 * sp }
-    }
-}
-
-/// Configuration-dependent inertial coupling `(Hc, Hs)` (see module docs).
+/// Configuration-dependent inertial coupling `(Hc, Hs)` (module docs):
+/// `Hc = m2 L1 (c2 cos q2 + d2 sin q2)`, `Hs = m2 L1 (c2 sin q2 − d2 cos q2)`.
 #[inline]
-fn coupling(p: &LegParams, tr: &LegTrig) -> (f64, f64) {
+fn coupling(p: &LegParams, q: &impl Pose) -> (f64, f64) {
+    let pose = q.pose();
+    let (s2, c2) = (pose.sin_q2, pose.cos_q2);
     let k = p.shank.mass_kg * p.geometry.thigh_length_m;
     let (c, d) = (p.shank.com_from_proximal_m, p.shank.com_perpendicular_m);
-    (k * (c * tr.c2 + d * tr.s2), k * (c * tr.s2 - d * tr.c2))
+    (k * (c * c2 + d * s2), k * (c * s2 - d * c2))
 }
 
+/// Joint-space mass matrix `M(q) = [[A + B + 2 Hc, −(B + Hc)], [−(B + Hc), B]]` (kg·m²),
+/// symmetric positive definite (module docs).
 #[inline]
-fn mass_matrix_t(p: &LegParams, tr: &LegTrig) -> Mat2 {
+pub fn mass_matrix(p: &LegParams, q: &impl Pose) -> Mat2 {
     let a = p.thigh.inertia_about_proximal_kg_m2()
         + p.shank.mass_kg * p.geometry.thigh_length_m * p.geometry.thigh_length_m;
     let b = p.shank.inertia_about_proximal_kg_m2();
-    let (hc, _) = coupling(p, tr);
+    let (hc, _) = coupling(p, q);
     let m12 = -(b + hc);
     Mat2::new(a + b + 2.0 * hc, m12, m12, b)
 }
 
+/// Coriolis/centrifugal torque `C(q, q̇) q̇ = [Hs (φ̇² − q̇1²), Hs q̇1²]` (N·m), `φ̇ = q̇1 − q̇2`.
 #[inline]
-fn coriolis_t(p: &LegParams, tr: &LegTrig, qd: &Vec2) -> Vec2 {
-    let (_, hs) = coupling(p, tr);
+pub fn coriolis_torque(p: &LegParams, q: &impl Pose, qd: &Vec2) -> Vec2 {
+    let (_, hs) = coupling(p, q);
     let w1 = qd.x;
     let wphi = qd.x - qd.y;
     Vec2::new(hs * (wphi * wphi - w1 * w1), hs * w1 * w1)
 }
 
+/// Gravity torque `G(q) = ∂V/∂q` (N·m): the joint torque that holds the leg still against
+/// gravity (`M q̈ + C q̇ + G = τ`; module docs).
 #[inline]
-fn gravity_t(p: &LegParams, tr: &LegTrig) -> Vec2 {
+pub fn gravity_torque(p: &LegParams, q: &impl Pose) -> Vec2 {
+    let pose = q.pose();
+    let (s1, c1, sp, cp) = (pose.sin_q1, pose.cos_q1, pose.sin_phi, pose.cos_phi);
     let g = p.gravity_m_per_s2;
     let t = &p.thigh;
     let s = &p.shank;
-    let shank_term = g * s.mass_kg * (s.com_from_proximal_m * tr.sp + s.com_perpendicular_m * tr.cp);
+    let shank_term = g * s.mass_kg * (s.com_from_proximal_m * sp + s.com_perpendicular_m * cp);
     Vec2::new(
-        g * t.mass_kg * (t.com_from_proximal_m * tr.s1 + t.com_perpendicular_m * tr.c1)
-            + g * s.mass_kg * p.geometry.thigh_length_m * tr.s1
+        g * t.mass_kg * (t.com_from_proximal_m * s1 + t.com_perpendicular_m * c1)
+            + g * s.mass_kg * p.geometry.thigh_length_m * s1
             + shank_term,
         -shank_term,
     )
 }
 
-/// Joint-space mass matrix `M(q)` (kg·m²), symmetric positive definite.
+/// `C(q, q̇) q̇ + G(q)` (N·m), the bias torque.
 #[inline]
-pub fn mass_matrix(p: &LegParams, q: &Vec2) -> Mat2 {
-    mass_matrix_t(p, &LegTrig::new(q))
-}
-
-/// Coriolis/centrifugal torque `C(q, q̇) q̇` (N·m).
-#[inline]
-pub fn coriolis_torque(p: &LegParams, q: &Vec2, qd: &Vec2) -> Vec2 {
-    coriolis_t(p, &LegTrig::new(q), qd)
-}
-
-/// Gravity torque `G(q) = ∂V/∂q` (N·m): the joint torque that holds the leg still against
-/// gravity (`M q̈ + C q̇ + G = τ`).
-#[inline]
-pub fn gravity_torque(p: &LegParams, q: &Vec2) -> Vec2 {
-    gravity_t(p, &LegTrig::new(q))
-}
-
-/// [`gravity_torque`] with the pose's trigonometry already evaluated (bit-identical).
-#[inline]
-pub fn gravity_torque_trig(p: &LegParams, tr: &LegTrig) -> Vec2 {
-    gravity_t(p, tr)
-}
-
-/// [`bias_torque`] with the pose's trigonometry already evaluated (bit-identical).
-#[inline]
-pub fn bias_torque_trig(p: &LegParams, tr: &LegTrig, qd: &Vec2) -> Vec2 {
-    coriolis_t(p, tr, qd) + gravity_t(p, tr)
-}
-
-/// `C(q, q̇) q̇ + G(q)` (N·m), the bias torque, with one trigonometry evaluation.
-#[inline]
-pub fn bias_torque(p: &LegParams, q: &Vec2, qd: &Vec2) -> Vec2 {
-    let tr = LegTrig::new(q);
-    coriolis_t(p, &tr, qd) + gravity_t(p, &tr)
+pub fn bias_torque(p: &LegParams, q: &impl Pose, qd: &Vec2) -> Vec2 {
+    let pose = q.pose();
+    coriolis_torque(p, &pose, qd) + gravity_torque(p, &pose)
 }
 
 /// Rigid-body inverse dynamics `τ = M(q) q̈ + C(q, q̇) q̇ + G(q)` (N·m).
 #[inline]
-pub fn inverse_dynamics(p: &LegParams, q: &Vec2, qd: &Vec2, qdd: &Vec2) -> Vec2 {
-    let tr = LegTrig::new(q);
-    mass_matrix_t(p, &tr) * qdd + coriolis_t(p, &tr, qd) + gravity_t(p, &tr)
-}
-
-/// [`inverse_dynamics`] with the pose's trigonometry already evaluated (bit-identical).
-#[inline]
-pub fn inverse_dynamics_trig(p: &LegParams, tr: &LegTrig, qd: &Vec2, qdd: &Vec2) -> Vec2 {
-    mass_matrix_t(p, tr) * qdd + coriolis_t(p, tr, qd) + gravity_t(p, tr)
-}
-
-/// [`mass_matrix`] with the pose's trigonometry already evaluated (bit-identical).
-#[inline]
-pub fn mass_matrix_trig(p: &LegParams, tr: &LegTrig) -> Mat2 {
-    mass_matrix_t(p, tr)
+pub fn inverse_dynamics(p: &LegParams, q: &impl Pose, qd: &Vec2, qdd: &Vec2) -> Vec2 {
+    let pose = q.pose();
+    mass_matrix(p, &pose) * qdd + bias_torque(p, &pose, qd)
 }
 
 /// Rigid-body forward dynamics `q̈ = M⁻¹ (τ − C q̇ − G)` (rad/s²), closed-form 2×2 solve.
 #[inline]
-pub fn forward_dynamics(p: &LegParams, q: &Vec2, qd: &Vec2, tau: &Vec2) -> Vec2 {
-    forward_dynamics_trig(p, &LegTrig::new(q), qd, tau)
-}
-
-/// [`forward_dynamics`] with the pose's trigonometry already evaluated.
-#[inline]
-pub fn forward_dynamics_trig(p: &LegParams, tr: &LegTrig, qd: &Vec2, tau: &Vec2) -> Vec2 {
-    let r = tau - coriolis_t(p, tr, qd) - gravity_t(p, tr);
-    solve_spd2(&mass_matrix_t(p, tr), &r)
+pub fn forward_dynamics(p: &LegParams, q: &impl Pose, qd: &Vec2, tau: &Vec2) -> Vec2 {
+    let pose = q.pose();
+    solve_spd2(&mass_matrix(p, &pose), &(tau - bias_torque(p, &pose, qd)))
 }
 
 /// Solve `m x = r` for a 2×2 matrix by Cramer's rule (M is SPD here, det > 0).
@@ -481,16 +412,16 @@ pub fn solve_spd2(m: &Mat2, r: &Vec2) -> Vec2 {
 
 /// Kinetic energy `½ q̇ᵀ M q̇` (J).
 #[inline]
-pub fn kinetic_energy(p: &LegParams, q: &Vec2, qd: &Vec2) -> f64 {
+pub fn kinetic_energy(p: &LegParams, q: &impl Pose, qd: &Vec2) -> f64 {
     0.5 * qd.dot(&(mass_matrix(p, q) * qd))
 }
 
 /// Gravitational potential energy with the hip at `y = 0` (J), negative below the hip.
 #[inline]
-pub fn potential_energy(p: &LegParams, q: &Vec2) -> f64 {
+pub fn potential_energy(p: &LegParams, q: &impl Pose) -> f64 {
     let g = p.gravity_m_per_s2;
-    let (s1, c1) = sincos(q.x);
-    let (sp, cp) = sincos(q.x - q.y);
+    let pose = q.pose();
+    let (s1, c1, sp, cp) = (pose.sin_q1, pose.cos_q1, pose.sin_phi, pose.cos_phi);
     let t = &p.thigh;
     let s = &p.shank;
     // CoM heights: y = −c cos θ + d sin θ (segment frame: axis (sin θ, −cos θ), forward (cos θ, sin θ))
@@ -501,14 +432,15 @@ pub fn potential_energy(p: &LegParams, q: &Vec2) -> f64 {
 
 /// Mechanical energy, kinetic + gravitational potential (hip at `y = 0`) (J).
 #[inline]
-pub fn mechanical_energy(p: &LegParams, q: &Vec2, qd: &Vec2) -> f64 {
-    kinetic_energy(p, q, qd) + potential_energy(p, q)
+pub fn mechanical_energy(p: &LegParams, q: &impl Pose, qd: &Vec2) -> f64 {
+    let pose = q.pose();
+    kinetic_energy(p, &pose, qd) + potential_energy(p, &pose)
 }
 
 /// World position of a segment's CoM (m): index 0 thigh, 1 shank+foot.
-pub fn com_position(p: &LegParams, q: &Vec2, segment: usize) -> Vec2 {
-    let (s1, c1) = sincos(q.x);
-    let (sp, cp) = sincos(q.x - q.y);
+pub fn com_position(p: &LegParams, q: &impl Pose, segment: usize) -> Vec2 {
+    let pose = q.pose();
+    let (s1, c1, sp, cp) = (pose.sin_q1, pose.cos_q1, pose.sin_phi, pose.cos_phi);
     let t = &p.thigh;
     let s = &p.shank;
     if segment == 0 {

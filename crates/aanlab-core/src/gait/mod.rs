@@ -13,9 +13,12 @@
 //! - [`stability`]: variable-impedance stability guard (Kronander & Billard 2016)
 //! - [`ellipse`]: stiffness-ellipse metrics and force fields (L-Appendix 1)
 //! - [`subject`]: virtual subjects (design.md 3.3)
-//! - [`session`]: the closed loop that steps them together
+//! - [`device`]: the simulated gait trainer (leg + orthosis, treadmill, body-weight support,
+//!   subject) behind the device seam [`crate::device::Device`]
+//! - [`session`]: the closed loop that drives it, as named stages
 pub mod aggf;
 pub mod contact;
+pub mod device;
 pub mod ellipse;
 pub mod hybrid_aan;
 pub mod impedance;
@@ -27,27 +30,19 @@ pub mod session;
 pub mod stability;
 pub mod subject;
 
-/// `trunc(x)` clamped to `0..=last` (NaN → 0): the value of `(x as isize).clamp(0, last)`, in a
-/// few instructions instead of about fifteen — clamped in floating point first, the conversion
-/// needs none of the saturation and NaN handling of `as`. For the per-tick window lookups
-/// ([`joint_aan::joint_window`], [`hybrid_aan::swing_window`]); `last` ≤ `u32::MAX`.
-#[inline(always)]
+/// `trunc(x)` clamped to `0..=last` (NaN → 0): the window index of a scaled phase, for the
+/// per-tick window lookups ([`joint_aan::joint_window`], [`hybrid_aan::swing_window`]).
 pub(crate) fn window_index(x: f64, last: u32) -> usize {
-    let c = if x >= 0.0 { x.min(last as f64) } else { 0.0 };
-    // SAFETY: c is finite and in [0, last], so its truncation fits a u32
-    unsafe { c.to_int_unchecked::<u32>() as usize }
+    // `as` saturates at the integer range and maps NaN to 0
+    (x as i64).clamp(0, last as i64) as usize
 }
 
 #[cfg(test)]
 mod tests {
     #[test]
-    fn window_index_is_the_clamped_truncation() {
-        let xs = [f64::NAN, f64::NEG_INFINITY, -1e300, -3.5, -1.0, -0.5, -0.0, 0.0, 1e-300, 0.5, 0.999, 1.0, 7.99, 8.0, 11.0, 11.999_999, 12.0, 12.5, 29.0, 29.999, 30.0, 31.0, 1e300, f64::INFINITY];
-        for last in [0u32, 1, 11, 29, 31] {
-            for &x in &xs {
-                let want = (x as isize).clamp(0, last as isize) as usize;
-                assert_eq!(super::window_index(x, last), want, "x = {x}, last = {last}");
-            }
+    fn window_index_truncates_and_clamps() {
+        for (x, last, want) in [(f64::NAN, 29, 0), (f64::NEG_INFINITY, 29, 0), (-0.5, 29, 0), (0.0, 29, 0), (0.999, 29, 0), (1.0, 29, 1), (7.99, 11, 7), (11.999, 11, 11), (12.0, 11, 11), (1e300, 29, 29), (f64::INFINITY, 0, 0)] {
+            assert_eq!(super::window_index(x, last), want, "x = {x}, last = {last}");
         }
     }
 }

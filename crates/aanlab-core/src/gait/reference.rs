@@ -5,13 +5,13 @@
 //!
 //! f(u) = a0 + Σ_{k=1..n} [a_k cos(2πku) + b_k sin(2πku)],
 //!
-//! evaluated with one `sincos` and the angle-addition recurrence
-//! cos((k+4)θ) = cos kθ cos 4θ − sin kθ sin 4θ, sin((k+4)θ) = sin kθ cos 4θ + cos kθ sin 4θ
-//! (four interleaved chains, so the dependency chain is n/4 long), shared by the four curves whose
-//! coefficients are stored interleaved; the value and first two derivatives of all four curves cost
-//! O(n) multiply-adds and no allocation ([`ReferenceGait::sample_phase`]). Coefficients are fitted outside the loop (Python: least squares on the CSV samples;
-//! here: [`FourierSeries::fit_uniform`], which is the least-squares fit for uniformly spaced samples
-//! because the discrete sines and cosines are orthogonal on such a grid).
+//! evaluated by [`FourierSeries::eval`], the one evaluator of the reference: one `sincos` and the
+//! angle-addition recurrence cos((k+1)θ) = cos kθ cos θ − sin kθ sin θ,
+//! sin((k+1)θ) = sin kθ cos θ + cos kθ sin θ, giving the value and first two derivatives in O(n)
+//! multiply-adds and no allocation. Coefficients are fitted outside the loop (Python: least
+//! squares on the CSV samples; here: [`FourierSeries::fit_uniform`], which is the least-squares fit
+//! for uniformly spaced samples because the discrete sines and cosines are orthogonal on such a
+//! grid).
 //!
 //! The device clock gives the gait phase p = frac(t / T) (the gait trainer runs a fixed cycle,
 //! design.md 3.4). A configured stance fraction s_c can differ from the data's toe-off fraction
@@ -158,32 +158,6 @@ impl FourierSeries {
     }
 }
 
-/// cos/sin of kθ for the first group of four harmonics (k = 1 … 4) from (sin θ, cos θ) by the
-/// angle-addition formulas, and (cos 4θ, sin 4θ) that advances a group to the next
-/// ([`rotate_harmonics`]): four independent recurrence chains instead of one long one.
-#[inline(always)]
-fn harmonic_seeds(s1: f64, c1: f64) -> ([f64; 4], [f64; 4], f64, f64) {
-    let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * s1 * c1);
-    let (c4, s4) = (c2 * c2 - s2 * s2, 2.0 * s2 * c2);
-    ([c1, c2, c2 * c1 - s2 * s1, c4], [s1, s2, s2 * c1 + c2 * s1, s4], c4, s4)
-}
-
-/// Advance the four harmonics of a group by 4θ (k → k + 4).
-#[inline(always)]
-fn rotate_harmonics(cg: &mut [f64; 4], sg: &mut [f64; 4], c4: f64, s4: f64) {
-    for m in 0..4 {
-        let c_next = cg[m] * c4 - sg[m] * s4;
-        sg[m] = sg[m] * c4 + cg[m] * s4;
-        cg[m] = c_next;
-    }
-}
-
-/// `(sin 2πu, cos 2πu)` of a gait phase u (fraction of the cycle).
-#[inline]
-fn sin_cos_turn(u: f64) -> (f64, f64) {
-    crate::math::sincos(TAU * u)
-}
-
 /// One evaluation of the reference at a time instant: everything the loop needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReferenceSample {
@@ -206,14 +180,13 @@ pub struct ReferenceSample {
 /// Immutable once constructed; every method is allocation-free and `no_std`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReferenceGait {
-    /// Mean hip flexion over the data phase (rad). Read-only in practice: the evaluator uses a
-    /// packed copy made by [`ReferenceGait::new`], so build a new reference to change a curve.
+    /// Mean hip flexion over the data phase (rad).
     pub hip: FourierSeries,
-    /// Mean knee flexion over the data phase (rad) (read-only, see `hip`).
+    /// Mean knee flexion over the data phase (rad).
     pub knee: FourierSeries,
-    /// SD of hip flexion over the data phase (rad) (read-only, see `hip`).
+    /// SD of hip flexion over the data phase (rad).
     pub hip_sd: FourierSeries,
-    /// SD of knee flexion over the data phase (rad) (read-only, see `hip`).
+    /// SD of knee flexion over the data phase (rad).
     pub knee_sd: FourierSeries,
     period_s: f64,
     data_stance_fraction: f64,
@@ -221,49 +194,6 @@ pub struct ReferenceGait {
     // Precomputed warp slopes du/dp in stance and in swing.
     slope_stance: f64,
     slope_swing: f64,
-    // The four series' coefficients interleaved per harmonic, for one shared evaluation.
-    packed: Packed,
-}
-
-/// Coefficients of [hip, knee, hip_sd, knee_sd] interleaved per harmonic (zero beyond each
-/// series' own number of harmonics, so one loop to the largest is exact).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Packed {
-    a0: [f64; 4],
-    a: [[f64; 4]; MAX_HARMONICS],
-    b: [[f64; 4]; MAX_HARMONICS],
-    // ω_k a_k, ω_k b_k, ω_k² a_k, ω_k² b_k with ω_k = 2πk (first and second derivative terms).
-    wa: [[f64; 2]; MAX_HARMONICS],
-    wb: [[f64; 2]; MAX_HARMONICS],
-    w2a: [[f64; 2]; MAX_HARMONICS],
-    w2b: [[f64; 2]; MAX_HARMONICS],
-    // ω_k² alone (sample_mean's second derivative from its own a c + b s)
-    w2: [f64; MAX_HARMONICS],
-    n: usize,
-}
-
-impl Packed {
-    fn new(series: [&FourierSeries; 4]) -> Self {
-        let (z4, z2) = ([[0.0; 4]; MAX_HARMONICS], [[0.0; 2]; MAX_HARMONICS]);
-        let mut p = Packed { a0: [0.0; 4], a: z4, b: z4, wa: z2, wb: z2, w2a: z2, w2b: z2, w2: [0.0; MAX_HARMONICS], n: 0 };
-        for (l, s) in series.iter().enumerate() {
-            p.a0[l] = s.a0;
-            p.n = p.n.max(s.n);
-            for j in 0..s.n {
-                let w = TAU * (j + 1) as f64;
-                p.w2[j] = w * w;
-                p.a[j][l] = s.a[j];
-                p.b[j][l] = s.b[j];
-                if l < 2 {
-                    p.wa[j][l] = w * s.a[j];
-                    p.wb[j][l] = w * s.b[j];
-                    p.w2a[j][l] = w * w * s.a[j];
-                    p.w2b[j][l] = w * w * s.b[j];
-                }
-            }
-        }
-        p
-    }
 }
 
 impl ReferenceGait {
@@ -294,7 +224,6 @@ impl ReferenceGait {
             stance_fraction,
             slope_stance: data_stance_fraction / stance_fraction,
             slope_swing: (1.0 - data_stance_fraction) / (1.0 - stance_fraction),
-            packed: Packed::new([&hip, &knee, &hip_sd, &knee_sd]),
         })
     }
 
@@ -394,97 +323,37 @@ impl ReferenceGait {
         self.sample_phase(self.phase(t_s))
     }
 
-    /// Mean curves only at time `t_s`: [`Self::sample`]'s `q`, `q̇`, `q̈` (same recurrence, to
-    /// rounding) without the SD series (`sd` = 0). For the subject's intended path, which needs
-    /// no SD: half the multiply-adds of [`Self::sample`], and the table sin/cos
-    /// ([`sin_cos_turn`]) instead of `crate::math::sincos` (≤ 2 ulp apart: rounding-level differences).
+    /// The mean curves at time `t_s`: [`Self::sample`] without the SD curves (`sd` = 0), for the
+    /// subject's intended path, which needs no SD.
     #[inline]
     pub fn sample_mean(&self, t_s: f64) -> ReferenceSample {
-        self.sample_mean_inlined(t_s)
+        self.mean_at_phase(self.phase(t_s))
     }
 
-    /// [`Self::sample_mean`], always inlined (into the subject's plan-node loop: no call, no
-    /// sample returned through memory).
-    #[inline(always)]
-    pub(crate) fn sample_mean_inlined(&self, t_s: f64) -> ReferenceSample {
-        let p = self.phase(t_s);
-        let (u, du) = self.data_phase(p);
-        let rate = du / self.period_s;
-        let pk = &self.packed;
-        let (s1, c1) = sin_cos_turn(u);
-        let (mut cg, mut sg, c4, s4) = harmonic_seeds(s1, c1);
-        let mut f = [pk.a0[0], pk.a0[1]];
-        let mut d1 = [0.0; 2];
-        let mut d2 = [0.0; 2];
-        let groups = pk.n.div_ceil(4).min(MAX_HARMONICS / 4);
-        for g in 0..groups {
-            for m in 0..4 {
-                let j = 4 * g + m;
-                let (c, s) = (cg[m], sg[m]);
-                let (a, b, wa, wb, w2) = (&pk.a[j], &pk.b[j], &pk.wa[j], &pk.wb[j], pk.w2[j]);
-                for l in 0..2 {
-                    // the f'' term from the f term, −ω² (a c + b s): one product instead of two
-                    let v = a[l] * c + b[l] * s;
-                    f[l] += v;
-                    d1[l] += wb[l] * c - wa[l] * s;
-                    d2[l] -= w2 * v;
-                }
-            }
-            rotate_harmonics(&mut cg, &mut sg, c4, s4);
-        }
-        ReferenceSample {
-            phase: p,
-            in_swing: p >= self.stance_fraction,
-            q: Vec2::new(f[0], f[1]),
-            qd: Vec2::new(d1[0] * rate, d1[1] * rate),
-            qdd: Vec2::new(d2[0] * rate * rate, d2[1] * rate * rate),
-            sd: Vec2::zeros(),
-        }
-    }
-
-    /// Everything at clock phase `p` ∈ [0, 1).
-    ///
-    /// One `sincos` and one angle-addition recurrence shared by the four series, whose
-    /// coefficients are interleaved (`[hip, knee, hip_sd, knee_sd]` per harmonic) so that the
-    /// compiler evaluates them with packed SIMD arithmetic.
+    /// Everything at clock phase `p` ∈ [0, 1): the mean curves ([`Self::sample_mean`]) and the
+    /// SD curves at the same data phase.
     #[inline]
     pub fn sample_phase(&self, p: f64) -> ReferenceSample {
+        let (u, _) = self.data_phase(p);
+        let sd = Vec2::new(self.hip_sd.value(u).max(0.0), self.knee_sd.value(u).max(0.0));
+        ReferenceSample { sd, ..self.mean_at_phase(p) }
+    }
+
+    /// Hip and knee by [`FourierSeries::eval`] at the data phase `u(p)`, derivatives by the chain
+    /// rule (`u′ = (du/dp) / T`, module docs); `sd` = 0.
+    #[inline]
+    fn mean_at_phase(&self, p: f64) -> ReferenceSample {
         let (u, du) = self.data_phase(p);
         let rate = du / self.period_s; // du/dt
-        let pk = &self.packed;
-        // cos/sin of kθ for the four harmonics of a group (k = 4g+1 … 4g+4), advanced by 4θ per
-        // group: four independent angle-addition chains, n/4 long.
-        let (s1, c1) = crate::math::sincos(TAU * u);
-        let (mut cg, mut sg, c4, s4) = harmonic_seeds(s1, c1);
-        // Mean curves (lanes 0, 1) need f, f', f''; SD curves (lanes 2, 3) only f. Coefficients
-        // beyond a series' n are zero and MAX_HARMONICS is a multiple of 4, so whole groups are exact.
-        let mut f = pk.a0;
-        let mut d1 = [0.0; 2];
-        let mut d2 = [0.0; 2];
-        let groups = pk.n.div_ceil(4).min(MAX_HARMONICS / 4);
-        for g in 0..groups {
-            for m in 0..4 {
-                let j = 4 * g + m;
-                let (c, s) = (cg[m], sg[m]);
-                let (a, b) = (&pk.a[j], &pk.b[j]);
-                for l in 0..4 {
-                    f[l] += a[l] * c + b[l] * s;
-                }
-                let (wa, wb, w2a, w2b) = (&pk.wa[j], &pk.wb[j], &pk.w2a[j], &pk.w2b[j]);
-                for l in 0..2 {
-                    d1[l] += wb[l] * c - wa[l] * s;
-                    d2[l] -= w2a[l] * c + w2b[l] * s;
-                }
-            }
-            rotate_harmonics(&mut cg, &mut sg, c4, s4);
-        }
+        let (hip, hip_d, hip_dd) = self.hip.eval(u);
+        let (knee, knee_d, knee_dd) = self.knee.eval(u);
         ReferenceSample {
             phase: p,
             in_swing: p >= self.stance_fraction,
-            q: Vec2::new(f[0], f[1]),
-            qd: Vec2::new(d1[0] * rate, d1[1] * rate),
-            qdd: Vec2::new(d2[0] * rate * rate, d2[1] * rate * rate),
-            sd: Vec2::new(f[2].max(0.0), f[3].max(0.0)),
+            q: Vec2::new(hip, knee),
+            qd: Vec2::new(hip_d, knee_d) * rate,
+            qdd: Vec2::new(hip_dd, knee_dd) * (rate * rate),
+            sd: Vec2::zeros(),
         }
     }
 
@@ -620,21 +489,6 @@ mod tests {
     }
 
     #[test]
-    fn turn_sin_cos_matches_libm() {
-        // the phase trigonometry of sample_mean against libm of the rounded 2πu: within
-        // 1e-15 absolute (the roundings of the two arguments, 2πu up to 4.4e-16 and 2π(u − ½)
-        // up to 2.2e-16, and the table's ≤ 2 ulp)
-        let mut worst: f64 = 0.0;
-        for i in 0..=20000 {
-            let u = i as f64 / 20000.0 * (1.0 - f64::EPSILON);
-            let (s, c) = sin_cos_turn(u);
-            let (ls, lc) = crate::math::sincos(TAU * u);
-            worst = worst.max((s - ls).abs()).max((c - lc).abs());
-        }
-        assert!(worst <= 1e-15, "{worst:e}");
-    }
-
-    #[test]
     fn recurrence_matches_direct_sum() {
         let s = FourierSeries::new(0.1, &[0.3, -0.2, 0.05, 0.01], &[0.2, 0.1, -0.03, 0.02]).unwrap();
         for i in 0..37 {
@@ -693,27 +547,6 @@ mod tests {
             let fd_qdd = (r.qd(t + h) - r.qd(t - h)) / (2.0 * h);
             assert!((s.qd - fd_qd).abs().max() < 1e-5 * (1.0 + s.qd.abs().max()), "qd at t={t}");
             assert!((s.qdd - fd_qdd).abs().max() < 1e-4 * (1.0 + s.qdd.abs().max()), "qdd at t={t}");
-        }
-    }
-
-    #[test]
-    fn shared_evaluator_matches_each_series_even_with_different_lengths() {
-        let hip = FourierSeries::new(0.2, &[0.3, -0.1, 0.02, 0.01, 0.003], &[0.1, 0.05, -0.02, 0.0, 0.001]).unwrap();
-        let knee = FourierSeries::new(0.5, &[-0.4, 0.2], &[0.1, -0.3]).unwrap();
-        let hsd = FourierSeries::constant(0.1);
-        let ksd = FourierSeries::new(0.12, &[0.01; 9], &[-0.005; 9]).unwrap();
-        let r = ReferenceGait::new(hip, knee, hsd, ksd, 0.9, 0.6, 0.55).unwrap();
-        for i in 0..100 {
-            let p = i as f64 / 100.0;
-            let s = r.sample_phase(p);
-            let (u, du) = r.data_phase(p);
-            let rate = du / 0.9;
-            let (h, hd, hdd) = hip.eval(u);
-            let (k, kd, kdd) = knee.eval(u);
-            assert!((s.q - Vec2::new(h, k)).abs().max() < 1e-13);
-            assert!((s.qd - Vec2::new(hd, kd) * rate).abs().max() < 1e-11);
-            assert!((s.qdd - Vec2::new(hdd, kdd) * rate * rate).abs().max() < 1e-9);
-            assert!((s.sd - Vec2::new(hsd.value(u), ksd.value(u))).abs().max() < 1e-13);
         }
     }
 

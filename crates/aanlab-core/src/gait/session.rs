@@ -1,25 +1,26 @@
-//! The closed gait-training loop: leg + orthosis, treadmill, virtual subject, controller with
-//! AAN, safety supervisor, integrator and recorder, all stepped together at the control rate
-//! (design.md 2, 3.2–3.5).
+//! The closed gait-training loop: the simulated gait trainer ([`SimulatedGaitTrainer`]: leg +
+//! orthosis, treadmill, body-weight support, virtual subject) driven through the device seam
+//! ([`crate::device`]) by the controller with AAN and the safety supervisor, with the recorder,
+//! all stepped together at the control rate (design.md 2, 3.2–3.5).
 //!
-//! # One tick (time `t_k = k·dt`, state `q_k, q̇_k`)
-//! 1. reference `q_ref, q̇_ref` from the device clock (the trainer runs a fixed cycle), and the
-//!    reference ankle path `x_ref = x(q_ref)`, `ẋ_ref = J(q_ref) q̇_ref`;
-//! 2. sensors (the true state, or an injected fault) → [`GaitController::step`] →
-//!    [`Supervisor::filter`] → robot torque `τ_robot` (held over the tick);
-//! 3. subject torque `τ_subject` ([`subject::torque`], held over the tick);
-//! 4. plant: `M(q) q̈ + C(q, q̇) q̇ + G(q) = τ_robot + τ_subject + τ_contact(q, q̇) + β G_h(q)`
-//!    with the human + orthosis lump `M, C, G` ([`LegParams`] of the plant), the treadmill
-//!    contact `τ_contact` ([`crate::gait::contact::treadmill_contact`]) and the body-weight support `β G_h` acting on
-//!    the weight of the *human* part only (`β` = the subject's support fraction, `G_h` the
-//!    gravity torque of the subject's own leg; the orthosis weight is the device's business);
-//! 5. integrate with **semi-implicit (symplectic) Euler**, `q̇ ← q̇ + h q̈(q, q̇)`, `q ← q + h q̇`,
-//!    `h = dt / substeps`, the contact re-evaluated every substep;
-//! 6. record the tick (optional, decimated) and the swing statistics.
+//! # One tick (time `t_k = k·dt`): named stages
+//! 1. **sense**: [`Device::read`] → the sensors' time, joint angles and velocities
+//!    ([`GaitSensors`]; the true state, or an injected fault);
+//! 2. **reference**: `q_ref, q̇_ref` from the device clock (the trainer runs a fixed cycle), and
+//!    the reference ankle path `x_ref = x(q_ref)`, `ẋ_ref = J(q_ref) q̇_ref`;
+//! 3. **control**: sensors + reference → [`GaitObservation`] → [`GaitController::step`] →
+//!    [`Supervisor::filter`] → robot torque `τ_robot`. The controller sees only the observation;
+//! 4. **actuate**: [`Device::write`] (`τ_robot` held over the tick);
+//! 5. **advance**: [`SimulatedDevice::advance`]: the subject's torque and the plant's
+//!    semi-implicit Euler step with substeps (equation of motion: [`crate::gait::device`]);
+//! 6. **record**: the swing statistics and (decimated) the [`TickRecord`], from the reference,
+//!    the control output and what the device held over the step
+//!    ([`SimulatedGaitTrainer::last_step`]: subject torque, contact forces, clearance — signals a
+//!    real device would not report, so they never reach the controller).
 //!
-//! At the end of each cycle (every `period_s / dt` ticks) the AAN updates run
-//! ([`GaitController::end_cycle`], the event boundary), the subject starts its next step and a
-//! [`CycleRecord`] goes to the cycle sink.
+//! At the end of each cycle (every `period_s / dt` ticks), the event boundary: the AAN updates
+//! ([`GaitController::cycle_boundary`]), the cycle record ([`CycleRecord`] to the cycle sink) and
+//! the subject's next step.
 //!
 //! # Integrator choice
 //! Semi-implicit Euler costs one dynamics evaluation per substep and is symplectic: for the
@@ -33,33 +34,22 @@
 //! unactuated leg stays within 0.5 % of m g L over 6 s without drift, and the trajectory
 //! converges at first order to an adaptive high-order solution (tests/test_session.py).
 //!
-//! # Cost (kept lean: ≈ 1005 instructions per tick with the hybrid AAN, ≈ 950 with the joint
-//! AAN, able-bodied subject, counted with callgrind; see `benches/gait.rs`)
-//! - the reference is tabulated per tick of the device cycle at construction (std builds; the
-//!   clock is periodic with an integer number of ticks per cycle) — no Fourier series per tick;
-//!   the table also holds the swing window and the mid-swing flag of each tick;
-//! - one trigonometry evaluation per tick ([`LegTrig`]: one two-angle
-//!   [`crate::math::sin_cos2`]) of the true pose serves the plant's rigid-body terms, the
-//!   body-weight support, the ankle/heel/toe kinematics and the contact (a private `FusedPlant`,
-//!   tested against `leg::forward_dynamics` + `contact::treadmill_contact`) *and* the
-//!   controller: the loop hands it `J(q)` and τ_comp in
-//!   [`GaitObservation::jacobian`] / [`GaitObservation::tau_comp_nm`] (same formulas, same bits as
-//!   the controller's own evaluation; tested), unless a sensor fault is injected;
-//! - the subject evaluates its per-step plan, stored as one cubic per interval
-//!   ([`subject::start_cycle`], whose 65 plan nodes per cycle — ≈ 90 instructions per tick —
-//!   use the table sin/cos and [`crate::elementary::atan2`]);
-//! - the controller step and the supervisor are inlined into the loop; the controller evaluates
-//!   the swing law only while it has weight (swing and the stance↔swing transfers);
-//! - nothing is allocated in [`GaitSession::run`] (tests/session_no_alloc.rs counts).
+//! # Cost
+//! The reference of every tick of the (periodic) device cycle is tabulated at construction by
+//! its one evaluator ([`ReferenceGait::sample`]); the subject tabulates its intended path once
+//! per step ([`subject::start_cycle`]). Nothing is allocated in [`GaitSession::run`]
+//! (tests/session_no_alloc.rs counts).
+use crate::device::{Device, SimulatedDevice};
 use crate::error::{in_range, positive, ParamError};
 use crate::gait::contact::{ContactOutput, TreadmillParams};
+use crate::gait::device::{GaitSensors, GaitTorqueCommand, PlantStep, SimulatedGaitTrainer};
 use crate::gait::hybrid_aan::{swing_window, MAX_SWING_WINDOWS};
-use crate::gait::impedance::{ankle_from_jacobian, Compensation, ControlMode, GaitController, GaitControllerParams, GaitControllerSnapshot, GaitObservation};
+use crate::gait::impedance::{Compensation, ControlMode, GaitController, GaitControllerParams, GaitControllerSnapshot, GaitObservation};
 use crate::gait::joint_aan::{joint_window, JOINT_WINDOWS};
-use crate::gait::kinematics::{jacobian, shank_point, LegGeometry};
-use crate::gait::leg::{bias_torque_trig, gravity_torque_trig, solve_spd2, LegParams, LegTrig, SegmentParams};
-use crate::gait::reference::{ReferenceGait, MAX_HARMONICS};
-use crate::gait::subject::{self, SubjectParams, SubjectState};
+use crate::gait::kinematics::{ankle_position, jacobian, shank_point, LegGeometry};
+use crate::gait::leg::{LegParams, SegmentParams};
+use crate::gait::reference::ReferenceGait;
+use crate::gait::subject::{self, SubjectParams};
 use crate::math::{sym_eig2, Mat2, Vec2};
 use crate::safety::{FaultCode, Supervisor, SupervisorParams};
 
@@ -206,8 +196,8 @@ pub fn reference_belt_height(g: &LegGeometry, reference: &ReferenceGait) -> f64 
 /// Belt speed (m/s) that matches the reference: mean backward ankle speed over stance.
 pub fn reference_belt_speed(g: &LegGeometry, reference: &ReferenceGait) -> f64 {
     let sf = reference.stance_fraction();
-    let x0 = crate::gait::kinematics::ankle_position(g, &reference.sample_phase(0.0).q).x;
-    let x1 = crate::gait::kinematics::ankle_position(g, &reference.sample_phase(sf).q).x;
+    let x0 = ankle_position(g, &reference.sample_phase(0.0).q).x;
+    let x1 = ankle_position(g, &reference.sample_phase(sf).q).x;
     ((x0 - x1) / (sf * reference.period_s())).max(0.0)
 }
 
@@ -543,206 +533,14 @@ pub struct RunSummary {
     pub fault: FaultCode,
 }
 
-/// Fused evaluation of hip and knee reference curves (one sin/cos for both).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct RefCoeffs {
-    a0: Vec2,
-    a: [Vec2; MAX_HARMONICS],
-    b: [Vec2; MAX_HARMONICS],
-    n: usize,
-}
-
-impl RefCoeffs {
-    fn new(r: &ReferenceGait) -> Self {
-        let mut c = RefCoeffs { a0: Vec2::new(r.hip().a0(), r.knee().a0()), a: [Vec2::zeros(); MAX_HARMONICS], b: [Vec2::zeros(); MAX_HARMONICS], n: 0 };
-        for (k, (a, b)) in r.hip().cos_coefficients().iter().zip(r.hip().sin_coefficients()).enumerate() {
-            c.a[k].x = *a;
-            c.b[k].x = *b;
-        }
-        for (k, (a, b)) in r.knee().cos_coefficients().iter().zip(r.knee().sin_coefficients()).enumerate() {
-            c.a[k].y = *a;
-            c.b[k].y = *b;
-        }
-        c.n = r.hip().n_harmonics().max(r.knee().n_harmonics());
-        c
-    }
-
-    /// `(q_ref, q̇_ref)` at data phase `u` with `du/dt = rate`.
-    #[inline]
-    fn eval(&self, u: f64, rate: f64) -> (Vec2, Vec2) {
-        const TAU: f64 = 2.0 * core::f64::consts::PI;
-        let (s1, c1) = crate::math::sincos(TAU * u);
-        let (mut s, mut c) = (s1, c1);
-        let mut f = self.a0;
-        let mut d = Vec2::zeros();
-        for k in 0..self.n {
-            let w = TAU * (k + 1) as f64;
-            let (a, b) = (self.a[k], self.b[k]);
-            f += a * c + b * s;
-            d += (b * c - a * s) * w;
-            let c_next = c * c1 - s * s1;
-            s = s * c1 + c * s1;
-            c = c_next;
-        }
-        (f, d * rate)
-    }
-}
-
-/// The plant's rigid-body terms and treadmill contact evaluated from one trigonometry
-/// ([`LegTrig`]: one two-angle `sin_cos2`) per state. Same formulas as [`crate::gait::leg`]
-/// (module docs) and [`crate::gait::contact`]; the constants are precomputed and the body-weight support is folded
-/// into the gravity coefficients (`G_eff = G_plant − β G_human` is linear in the mass
-/// distribution). Checked against `leg::forward_dynamics` + `treadmill_contact` in the tests.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct FusedPlant {
-    l1: f64,
-    l2: f64,
-    heel: Vec2,
-    toe: Vec2,
-    /// A + B of M11 (constant part), B (= M22), k = m2 L1, c2, d2 of the shank.
-    a_plus_b: f64,
-    b: f64,
-    k: f64,
-    c2: f64,
-    d2: f64,
-    /// gravity coefficients: G1 = g_s1 s1 + g_c1 c1 + g_sp sp + g_cp cp, G2 = −(g_sp sp + g_cp cp)
-    g_s1: f64,
-    g_c1: f64,
-    g_sp: f64,
-    g_cp: f64,
-    treadmill: Option<TreadmillParams>,
-}
-
-/// Result of one plant evaluation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct PlantOut {
-    qdd: Vec2,
-    contact: ContactOutput,
-}
-
-impl FusedPlant {
-    fn new(plant: &LegParams, human: &LegParams, bws: f64, treadmill: Option<TreadmillParams>) -> Self {
-        let gc = |p: &LegParams| {
-            let g = p.gravity_m_per_s2;
-            let (t, s) = (&p.thigh, &p.shank);
-            [
-                g * (t.mass_kg * t.com_from_proximal_m + s.mass_kg * p.geometry.thigh_length_m),
-                g * t.mass_kg * t.com_perpendicular_m,
-                g * s.mass_kg * s.com_from_proximal_m,
-                g * s.mass_kg * s.com_perpendicular_m,
-            ]
-        };
-        let (gp, gh) = (gc(plant), gc(human));
-        let l1 = plant.geometry.thigh_length_m;
-        let a = plant.thigh.inertia_about_proximal_kg_m2() + plant.shank.mass_kg * l1 * l1;
-        let b = plant.shank.inertia_about_proximal_kg_m2();
-        Self {
-            l1,
-            l2: plant.geometry.shank_length_m,
-            heel: plant.geometry.heel_m,
-            toe: plant.geometry.toe_m,
-            a_plus_b: a + b,
-            b,
-            k: plant.shank.mass_kg * l1,
-            c2: plant.shank.com_from_proximal_m,
-            d2: plant.shank.com_perpendicular_m,
-            g_s1: gp[0] - bws * gh[0],
-            g_c1: gp[1] - bws * gh[1],
-            g_sp: gp[2] - bws * gh[2],
-            g_cp: gp[3] - bws * gh[3],
-            treadmill,
-        }
-    }
-
-    /// Contact of one shank-fixed point (local offset `loc`) given the ankle, Jacobian and trig.
-    #[inline(always)]
-    fn point(t: &TreadmillParams, ankle: &Vec2, j: &Mat2, sp: f64, cp: f64, loc: &Vec2, qd: &Vec2) -> (Vec2, bool, f64, Vec2) {
-        let px = cp * loc.x - sp * loc.y;
-        let py = sp * loc.x + cp * loc.y;
-        let height = ankle.y + py - t.belt_height_m;
-        if height >= 0.0 {
-            return (Vec2::zeros(), false, height, Vec2::zeros());
-        }
-        // shank_point_jacobian: J + [[−p_y, p_y], [p_x, −p_x]]
-        let jp = Mat2::new(j[(0, 0)] - py, j[(0, 1)] + py, j[(1, 0)] + px, j[(1, 1)] - px);
-        let (f, c) = crate::gait::contact::point_contact_force(t, height, &(jp * qd));
-        (f, c, height, jp.transpose() * f)
-    }
-
-    /// Acceleration and contact at `(q, q̇)` under the held joint torque `tau`.
-    #[inline]
-    fn eval(&self, q: &Vec2, qd: &Vec2, tau: &Vec2) -> PlantOut {
-        self.eval_trig(&LegTrig::new(q), qd, tau)
-    }
-
-    /// The Jacobian of the ankle from the pose's trigonometry (same formula as
-    /// [`crate::gait::kinematics::jacobian`], bit-identical: the same [`crate::elementary`] values).
-    #[inline]
-    fn jacobian_trig(&self, tr: &LegTrig) -> Mat2 {
-        Mat2::new(self.l1 * tr.c1 + self.l2 * tr.cp, -self.l2 * tr.cp, self.l1 * tr.s1 + self.l2 * tr.sp, -self.l2 * tr.sp)
-    }
-
-    /// [`Self::eval`] with the pose's trigonometry already evaluated.
-    #[inline]
-    fn eval_trig(&self, tr: &LegTrig, qd: &Vec2, tau: &Vec2) -> PlantOut {
-        self.eval_trig_j(tr, &self.jacobian_trig(tr), qd, tau)
-    }
-
-    /// [`Self::eval_trig`] with the Jacobian `j` = [`Self::jacobian_trig`]`(tr)` given too.
-    /// Always inlined: once per tick in the loop (the compiler's own choice varies with the
-    /// crate's code-unit partitioning, ≈ 20–60 instructions per tick apart).
-    #[inline(always)]
-    fn eval_trig_j(&self, tr: &LegTrig, j: &Mat2, qd: &Vec2, tau: &Vec2) -> PlantOut {
-        let tr = *tr;
-        let contact = match &self.treadmill {
-            Some(t) => {
-                let j = *j;
-                let ankle = ankle_from_jacobian(&j);
-                let (hf, hc, hh, ht) = Self::point(t, &ankle, &j, tr.sp, tr.cp, &self.heel, qd);
-                let (tf, tc, th, tt) = Self::point(t, &ankle, &j, tr.sp, tr.cp, &self.toe, qd);
-                ContactOutput {
-                    joint_torque_nm: ht + tt,
-                    heel_force_n: hf,
-                    toe_force_n: tf,
-                    heel_in_contact: hc,
-                    toe_in_contact: tc,
-                    heel_height_m: hh,
-                    toe_height_m: th,
-                }
-            }
-            None => NO_CONTACT,
-        };
-        let hc = self.k * (self.c2 * tr.c2 + self.d2 * tr.s2);
-        let hs = self.k * (self.c2 * tr.s2 - self.d2 * tr.c2);
-        let m12 = -(self.b + hc);
-        let m = Mat2::new(self.a_plus_b + 2.0 * hc, m12, m12, self.b);
-        let w1 = qd.x;
-        let wphi = qd.x - qd.y;
-        let cor = Vec2::new(hs * (wphi * wphi - w1 * w1), hs * w1 * w1);
-        let gsh = self.g_sp * tr.sp + self.g_cp * tr.cp;
-        let grav = Vec2::new(self.g_s1 * tr.s1 + self.g_c1 * tr.c1 + gsh, -gsh);
-        let r = tau + contact.joint_torque_nm - cor - grav;
-        PlantOut { qdd: solve_spd2(&m, &r), contact }
-    }
-}
-
-const NO_CONTACT: ContactOutput = ContactOutput {
-    joint_torque_nm: Vec2::new(0.0, 0.0),
-    heel_force_n: Vec2::new(0.0, 0.0),
-    toe_force_n: Vec2::new(0.0, 0.0),
-    heel_in_contact: false,
-    toe_in_contact: false,
-    heel_height_m: f64::NAN,
-    toe_height_m: f64::NAN,
-};
-
-/// The reference at one tick of the device cycle.
+/// The reference at one tick of the device cycle: the reference stage's output.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct RefTick {
     phase: f64,
     in_swing: bool,
     q: Vec2,
     qd: Vec2,
+    /// Reference ankle path `x(q_ref)`, `J(q_ref) q̇_ref`.
     x: Vec2,
     xd: Vec2,
     /// Swing progress `(φ − sf)/(1 − sf)` in [0.25, 0.75] (mid-swing, for the statistics).
@@ -752,10 +550,49 @@ struct RefTick {
     swing_window: u8,
 }
 
-/// Small copy of what the loop needs from the controller's command (avoids moving the whole
-/// [`crate::gait::impedance::GaitCommand`] around).
+impl RefTick {
+    /// The reference and its ankle path at device time `t`: [`ReferenceGait::sample`] (the one
+    /// evaluator of the Fourier reference) and the kinematics of the reference pose.
+    fn at(params: &GaitSessionParams, t: f64) -> Self {
+        let r = params.reference.sample(t);
+        let g = &params.plant.geometry;
+        let j = jacobian(g, &r.q);
+        // the same expressions as the controller's `swing_window_of` and the loop's statistics
+        let csf = params.controller_params.stance_fraction;
+        let n_win = params.controller_params.hybrid_aan.n_windows;
+        let p = r.phase;
+        let sw = swing_window((p - csf) / (1.0 - csf), n_win).min(n_win - 1) as u8;
+        let sf = params.reference.stance_fraction();
+        RefTick {
+            phase: p,
+            in_swing: r.in_swing,
+            q: r.q,
+            qd: r.qd,
+            x: ankle_position(g, &r.q),
+            xd: j * r.qd,
+            mid_swing: (0.25..=0.75).contains(&((p - sf) / (1.0 - sf))),
+            swing_window: sw,
+        }
+    }
+}
+
+/// What the control stage produced this tick: the torque sent to the device and what the
+/// recording needs of the controller's command and the supervisor's decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ControlOutput {
+    /// Joint torque after the supervisor (N·m).
+    tau_nm: Vec2,
+    /// `None` when the robot is off.
+    cmd: Option<CmdInfo>,
+    safe_state: bool,
+    fault: FaultCode,
+    saturated: bool,
+}
+
+/// Small copy of what the loop records of the controller's command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct CmdInfo {
+    /// Ankle position from the measured joints.
     x: Vec2,
     joint_window: u8,
     k_x: [f64; 3],
@@ -763,8 +600,10 @@ struct CmdInfo {
     swing_weight: f64,
 }
 
+/// Per-cycle sums of the statistics stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct CycleAcc {
+    t_start_s: f64,
     e: [Vec2; MAX_SWING_WINDOWS],
     q: [Vec2; MAX_SWING_WINDOWS],
     kq: [Vec2; MAX_SWING_WINDOWS],
@@ -784,8 +623,9 @@ struct CycleAcc {
 }
 
 impl CycleAcc {
-    fn new(faults_start: u32, sat_start: u32) -> Self {
+    fn new(t_start_s: f64, faults_start: u32, sat_start: u32) -> Self {
         Self {
+            t_start_s,
             e: [Vec2::zeros(); MAX_SWING_WINDOWS],
             q: [Vec2::zeros(); MAX_SWING_WINDOWS],
             kq: [Vec2::zeros(); MAX_SWING_WINDOWS],
@@ -806,6 +646,16 @@ impl CycleAcc {
     }
 }
 
+/// The active gains of a tick for the records: `(k_x, k_q, swing_weight, joint_window)`. In the
+/// hybrid modes the joint stiffness acts only in stance (and during the bumpless transfer,
+/// weighted by 1 − swing weight).
+fn active_gains(cmd: &Option<CmdInfo>, hybrid: bool, phase: f64) -> ([f64; 3], Vec2, f64, u8) {
+    match cmd {
+        Some(c) => (c.k_x, if hybrid { c.k_q * (1.0 - c.swing_weight) } else { c.k_q }, c.swing_weight, c.joint_window),
+        None => ([0.0; 3], Vec2::zeros(), 0.0, joint_window(phase) as u8),
+    }
+}
+
 /// The closed loop. Construct with [`GaitSession::new`], then [`GaitSession::run`] (repeatable:
 /// the state, including the AAN adaptation, carries over between runs).
 #[derive(Debug, Clone)]
@@ -814,17 +664,14 @@ pub struct GaitSession {
     ticks_per_cycle: u64,
     controller: GaitController,
     supervisor: Supervisor,
-    subject: SubjectState,
-    #[cfg_attr(feature = "std", allow(dead_code))]
-    ref_coeffs: RefCoeffs,
-    plant: FusedPlant,
-    /// The reference at every tick of one device cycle (std builds; the clock is periodic with an
-    /// integer number of ticks per cycle, so the table is exact). no_std builds evaluate the
-    /// Fourier series every tick instead.
+    device: SimulatedGaitTrainer,
+    /// The reference at every tick of one device cycle (std builds), built at construction by
+    /// [`RefTick::at`], i.e. by the reference's one evaluator: the clock is periodic with an
+    /// integer number of ticks per cycle, so the table is exact. no_std builds evaluate
+    /// [`RefTick::at`] every tick instead.
     #[cfg(feature = "std")]
     ref_table: std::vec::Vec<RefTick>,
-    q: Vec2,
-    qd: Vec2,
+    /// Ticks run (for the recording's decimation).
     tick: u64,
     /// `tick % ticks_per_cycle`, kept incrementally.
     tick_in_cycle: u64,
@@ -837,25 +684,19 @@ impl GaitSession {
         let ticks_per_cycle = params.validate()?;
         let controller = GaitController::new(params.controller_params)?;
         let supervisor = Supervisor::new(params.supervisor)?;
-        let r = &params.reference;
-        let mut subject = SubjectState::new(&params.subject, r, params.seed);
-        subject::start_cycle(&params.subject, &mut subject, r, 0.0);
-        let s0 = r.sample(0.0);
-        let q = params.initial_q.unwrap_or(s0.q);
-        let qd = params.initial_qd.unwrap_or(s0.qd);
-        let plant = FusedPlant::new(&params.plant, &params.subject.leg, params.subject.body_weight_support, params.treadmill);
-        let ref_coeffs = RefCoeffs::new(r);
-        #[cfg(feature = "std")]
-        let ref_table = (0..ticks_per_cycle)
-            .map(|k| Self::reference_tick(&params, &ref_coeffs, k as f64 * params.dt_s))
-            .collect();
+        let device = SimulatedGaitTrainer::new(&params);
         Ok(Self {
-            ref_coeffs,
             #[cfg(feature = "std")]
-            ref_table,
-            plant,
+            ref_table: (0..ticks_per_cycle).map(|k| RefTick::at(&params, k as f64 * params.dt_s)).collect(),
             params,
-            ticks_per_cycle, controller, supervisor, subject, q, qd, tick: 0, tick_in_cycle: 0, cycle: 0 })
+            ticks_per_cycle,
+            controller,
+            supervisor,
+            device,
+            tick: 0,
+            tick_in_cycle: 0,
+            cycle: 0,
+        })
     }
 
     /// The validated parameters.
@@ -870,13 +711,12 @@ impl GaitSession {
 
     /// Current plant state `(q, q̇)`.
     pub fn state(&self) -> (Vec2, Vec2) {
-        (self.q, self.qd)
+        self.device.state()
     }
 
-    /// Session time (s).
+    /// Session time (s): the device clock.
     pub fn time_s(&self) -> f64 {
-        // ticks < 2⁶³: through i64 the conversion is one instruction (five for u64), same value
-        self.tick as i64 as f64 * self.params.dt_s
+        self.device.time_s()
     }
 
     /// The controller (read access: AAN states, parameters).
@@ -887,6 +727,11 @@ impl GaitSession {
     /// The supervisor (read access).
     pub fn supervisor(&self) -> &Supervisor {
         &self.supervisor
+    }
+
+    /// The simulated device (read access: true state, last step, subject).
+    pub fn device(&self) -> &SimulatedGaitTrainer {
+        &self.device
     }
 
     /// Save the adaptation (joint + hybrid AAN) to resume a patient's next session.
@@ -900,251 +745,41 @@ impl GaitSession {
     }
 
     /// The plant's acceleration and treadmill contact at `(q, q̇)` under an external joint torque
-    /// `tau` (robot + subject), exactly as the loop integrates it (body-weight support included).
+    /// `tau` (robot + subject), exactly as the device integrates it (body-weight support included).
     pub fn plant_acceleration(&self, q: &Vec2, qd: &Vec2, tau: &Vec2) -> (Vec2, ContactOutput) {
-        let o = self.plant.eval(q, qd, tau);
-        (o.qdd, o.contact)
+        self.device.acceleration(q, qd, tau)
     }
 
     /// The subject's torque at `(t, q, q̇)` from its current state (does not advance the
     /// session; the subject's record of the last torque is updated on a copy).
     pub fn subject_torque(&self, t: f64, q: &Vec2, qd: &Vec2) -> (Vec2, subject::SubjectTorques) {
-        let mut st = self.subject;
-        let tau = subject::torque(&self.params.subject, &mut st, t, q, qd, &self.params.reference);
-        (tau, st.last)
-    }
-
-    /// Reference `(phase, in_swing, q_ref, q̇_ref)` at time `t` (direct evaluation; tests).
-    #[cfg(test)]
-    fn reference_at(&self, t: f64) -> (f64, bool, Vec2, Vec2) {
-        let r = Self::reference_tick(&self.params, &self.ref_coeffs, t);
-        (r.phase, r.in_swing, r.q, r.qd)
-    }
-
-    /// The reference and its ankle path at time `t` (direct evaluation).
-    #[inline]
-    fn reference_tick(params: &GaitSessionParams, coeffs: &RefCoeffs, t: f64) -> RefTick {
-        let r = &params.reference;
-        let p = r.phase(t);
-        let (u, du) = r.data_phase(p);
-        let (q, qd) = coeffs.eval(u, du / r.period_s());
-        let j = jacobian(&params.plant.geometry, &q);
-        // the same expressions as the controller's `swing_window_of` and the loop's statistics
-        let csf = params.controller_params.stance_fraction;
-        let n_win = params.controller_params.hybrid_aan.n_windows;
-        let sw = swing_window((p - csf) / (1.0 - csf), n_win).min(n_win - 1) as u8;
-        let sf = r.stance_fraction();
-        RefTick { phase: p, in_swing: p >= sf, q, qd, x: ankle_from_jacobian(&j), xd: j * qd, mid_swing: (0.25..=0.75).contains(&((p - sf) / (1.0 - sf))), swing_window: sw }
-    }
-
-    /// The reference at the current tick: from the per-tick table (std) or evaluated (no_std).
-    #[inline]
-    fn reference_now(&self, t: f64) -> RefTick {
-        #[cfg(feature = "std")]
-        {
-            let _ = t;
-            self.ref_table[self.tick_in_cycle as usize]
-        }
-        #[cfg(not(feature = "std"))]
-        {
-            Self::reference_tick(&self.params, &self.ref_coeffs, t)
-        }
+        self.device.subject_torque(t, q, qd)
     }
 
     /// Run `n_cycles` gait cycles. Ticks go to `ticks` (every `record_every`-th), cycle
     /// summaries to `cycles`. Allocation-free per tick.
     pub fn run(&mut self, n_cycles: u32, ticks: &mut dyn TickSink, cycles: &mut dyn CycleSink) -> RunSummary {
-        let record = ticks.enabled();
-        let dt = self.params.dt_s;
-        let nsub = self.params.substeps;
-        let h = dt / nsub as f64;
-        let every = self.params.record_every as u64;
-        let mode = self.params.controller;
-        let hybrid = matches!(mode, SessionController::HybridAan | SessionController::HybridAanEqual);
-        let n_win = self.controller.hybrid.n_windows();
-        let sf = self.params.reference.stance_fraction();
-        let fault_at = self.params.fault_injection.map(|f| f.at_s);
-        // The tick's trigonometry of the true pose is evaluated once (for the plant) and handed
-        // to the controller as J(q) and τ_comp, when the controller uses the plant's segment
-        // lengths (the default) — the same formulas, so the same bits as its own evaluation.
-        let cp = &self.params.controller_params;
-        let share_j = cp.geometry.thigh_length_m == self.plant.l1 && cp.geometry.shank_length_m == self.plant.l2;
-        let comp = cp.compensation;
-        let robot = cp.robot;
         let mut summary = RunSummary { end: RunEnd::Completed, cycles: 0, ticks: 0, fault: FaultCode::None };
-
         for _ in 0..n_cycles {
-            let t_start = self.time_s();
-            let mut acc = CycleAcc::new(self.supervisor.state.fault_count, self.supervisor.state.saturation_count);
-            let mut stopped = false;
+            let st = &self.supervisor.state;
+            let mut acc = CycleAcc::new(self.time_s(), st.fault_count, st.saturation_count);
+            let mut stopped = None;
             for _ in 0..self.ticks_per_cycle {
-                let t = self.time_s();
-                let rt = self.reference_now(t);
-                let (phase, in_swing, q_ref, qd_ref, x_ref, xd_ref) = (rt.phase, rt.in_swing, rt.q, rt.qd, rt.x, rt.xd);
-                let swing_w = rt.swing_window as usize;
-                let (q, qd) = (self.q, self.qd);
-                let trig = LegTrig::new(&q);
-                let j_true = self.plant.jacobian_trig(&trig);
-
-                // sensors → controller → supervisor
-                let mut q_meas = q;
-                if let Some(ta) = fault_at {
-                    if t >= ta {
-                        q_meas.x = f64::NAN;
-                    }
-                }
-                let (tau_robot, cmd, safe_state, fault, saturated) = if mode == SessionController::Off {
-                    (Vec2::zeros(), None, false, FaultCode::None, false)
-                } else {
-                    let mut obs = GaitObservation::new(t, phase, in_swing, q_meas, qd, q_ref, qd_ref);
-                    obs.x_ref = Some(x_ref);
-                    obs.xd_ref = Some(xd_ref);
-                    if share_j && q_meas == q {
-                        obs.jacobian = Some(j_true);
-                        obs.tau_comp_nm = Some(match (comp, &robot) {
-                            (Compensation::Gravity, Some(r)) => gravity_torque_trig(r, &trig),
-                            (Compensation::GravityCoriolis, Some(r)) => bias_torque_trig(r, &trig, &qd),
-                            _ => Vec2::zeros(),
-                        });
-                    }
-                    let c = self.controller.step(&obs);
-                    let safe = self.supervisor.filter(t, &obs, &c);
-                    let info = CmdInfo {
-                        x: c.x,
-                        joint_window: c.joint_window,
-                        k_x: [c.k_x[(0, 0)], c.k_x[(0, 1)], c.k_x[(1, 1)]],
-                        k_q: c.k_q,
-                        swing_weight: c.swing_weight,
-                    };
-                    (safe.tau_nm, Some(info), safe.safe_state, safe.fault, safe.saturated)
-                };
-
-                // subject (true state)
-                let tau_subject = subject::torque(&self.params.subject, &mut self.subject, t, &q, &qd, &self.params.reference);
-
-                // plant: semi-implicit Euler with substeps, contact re-evaluated each substep
-                let tau_held = tau_robot + tau_subject;
-                let out0 = self.plant.eval_trig_j(&trig, &j_true, &qd, &tau_held);
-                let contact0 = out0.contact;
-                let (mut qs, mut qds) = (q, qd);
-                for s in 0..nsub {
-                    let qdd = if s == 0 { out0.qdd } else { self.plant.eval(&qs, &qds, &tau_held).qdd };
-                    qds += qdd * h;
-                    qs += qds * h;
-                }
-
-                // statistics (state at t)
-                // the true ankle (the controller's is from the measurement, which may be faulty)
-                let ankle = match &cmd {
-                    Some(c) if q_meas == q => c.x,
-                    _ => ankle_from_jacobian(&j_true),
-                };
-                let e = x_ref - ankle;
-                let eq = q_ref - q;
-                acc.joint_sq += eq.component_mul(&eq);
-                acc.ticks += 1;
-                let any_contact = contact0.any_contact();
-                // active gains: in the hybrid modes the joint stiffness acts only in stance (and
-                // during the bumpless transfer, weighted by 1 − swing weight)
-                let (k_x, k_q, swing_weight, jw) = match &cmd {
-                    Some(c) => (c.k_x, if hybrid { c.k_q * (1.0 - c.swing_weight) } else { c.k_q }, c.swing_weight, c.joint_window),
-                    None => ([0.0; 3], Vec2::zeros(), 0.0, joint_window(phase) as u8),
-                };
-                if in_swing {
-                    let w = swing_w;
-                    acc.e[w] += e;
-                    acc.q[w] += q;
-                    acc.kq[w] += k_q;
-                    acc.n[w] += 1;
-                    let en = crate::math::sqrt(e.x * e.x + e.y * e.y);
-                    acc.err_sum += en;
-                    acc.err_max = acc.err_max.max(en);
-                    acc.swing_ticks += 1;
-                    acc.min_toe = acc.min_toe.min(contact0.toe_height_m);
-                    if rt.mid_swing {
-                        acc.mid_toe = acc.mid_toe.min(contact0.toe_height_m);
-                    }
-                    if any_contact {
-                        acc.contact_ticks += 1;
-                        if !acc.was_contact {
-                            acc.contact_events += 1;
-                        }
-                    }
-                }
-                acc.was_contact = any_contact;
-
-                if record && self.tick % every == 0 {
-                    let rec = TickRecord {
-                        t_s: t,
-                        cycle: self.cycle,
-                        phase,
-                        in_swing,
-                        swing_window: if in_swing { swing_w as i8 } else { -1 },
-                        joint_window: jw,
-                        q,
-                        qd,
-                        q_ref,
-                        qd_ref,
-                        q_int: self.subject.last.q_int,
-                        ankle,
-                        ankle_ref: x_ref,
-                        tau_robot,
-                        tau_subject,
-                        tau_spastic: self.subject.last.spastic_nm,
-                        tau_contact: contact0.joint_torque_nm,
-                        heel_force: contact0.heel_force_n,
-                        toe_force: contact0.toe_force_n,
-                        toe_clearance_m: contact0.toe_height_m,
-                        heel_clearance_m: contact0.heel_height_m,
-                        foot_contact: any_contact,
-                        k_x,
-                        k_q,
-                        swing_weight,
-                        safe_state,
-                        fault_code: fault as u8,
-                        saturated,
-                    };
-                    ticks.record(&rec);
-                }
-
-                self.q = qs;
-                self.qd = qds;
-                self.tick += 1;
-                self.tick_in_cycle += 1;
-                if self.tick_in_cycle == self.ticks_per_cycle {
-                    self.tick_in_cycle = 0;
-                }
                 summary.ticks += 1;
-                // one test for all four: 0·v is 0 for finite v and NaN for ±∞ or NaN
-                if (qs * 0.0 + qds * 0.0).sum() != 0.0 {
-                    summary.end = RunEnd::Diverged;
-                    stopped = true;
+                stopped = self.tick(&mut acc, ticks);
+                if stopped.is_some() {
                     break;
                 }
-                if safe_state && self.params.stop_on_fault {
-                    summary.end = RunEnd::SafeState;
+            }
+            self.cycle_boundary(stopped.is_none(), &acc, cycles);
+            if let Some(end) = stopped {
+                summary.end = end;
+                if end == RunEnd::SafeState {
                     summary.fault = self.supervisor.state.fault;
-                    stopped = true;
-                    break;
                 }
-            }
-
-            // event boundary: AAN update, subject's next step, cycle record
-            if !stopped && mode != SessionController::Off {
-                self.controller.end_cycle();
-                // the session owns the cycle boundary: make the controller's own phase-wrap
-                // detection skip the next tick, so the update runs exactly once per cycle
-                self.controller.state.last_phase = f64::NAN;
-            }
-            let rec = self.cycle_record(t_start, !stopped, hybrid, n_win, sf, &acc);
-            cycles.record_cycle(&rec);
-            if stopped {
                 break;
             }
             summary.cycles += 1;
-            self.cycle += 1;
-            let t0 = self.time_s();
-            subject::start_cycle(&self.params.subject, &mut self.subject, &self.params.reference, t0);
         }
         if summary.fault == FaultCode::None {
             summary.fault = self.supervisor.state.fault;
@@ -1152,54 +787,148 @@ impl GaitSession {
         summary
     }
 
-    fn cycle_record(&self, t_start: f64, complete: bool, hybrid: bool, n_win: usize, sf: f64, acc: &CycleAcc) -> CycleRecord {
+    /// One control tick as named stages: sense → reference → control → actuate → advance →
+    /// record. Returns how the run ends if it must stop after this tick.
+    fn tick(&mut self, acc: &mut CycleAcc, sink: &mut dyn TickSink) -> Option<RunEnd> {
+        let sensors = self.device.read();
+        let rt = self.reference_stage(sensors.t_s);
+        let out = self.control_stage(&sensors, &rt);
+        self.device.write(&GaitTorqueCommand { tau_nm: out.tau_nm });
+        self.device.advance(self.params.dt_s);
+        self.record_stage(&rt, &out, acc, sink);
+        self.tick += 1;
+        self.tick_in_cycle += 1;
+        if self.tick_in_cycle == self.ticks_per_cycle {
+            self.tick_in_cycle = 0;
+        }
+        let (q, qd) = self.device.state();
+        if !(q.x.is_finite() && q.y.is_finite() && qd.x.is_finite() && qd.y.is_finite()) {
+            return Some(RunEnd::Diverged);
+        }
+        if out.safe_state && self.params.stop_on_fault {
+            return Some(RunEnd::SafeState);
+        }
+        None
+    }
+
+    /// Reference stage: the reference at device time `t` (the trainer runs a fixed cycle), from
+    /// the per-tick table (std) or evaluated (no_std).
+    fn reference_stage(&self, t: f64) -> RefTick {
+        #[cfg(feature = "std")]
+        {
+            let _ = t;
+            self.ref_table[self.tick_in_cycle as usize]
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            RefTick::at(&self.params, t)
+        }
+    }
+
+    /// Control stage: observation (sensors + reference) → [`GaitController::step`] →
+    /// [`Supervisor::filter`]. Robot off: zero torque.
+    fn control_stage(&mut self, sensors: &GaitSensors, rt: &RefTick) -> ControlOutput {
+        if self.params.controller == SessionController::Off {
+            return ControlOutput { tau_nm: Vec2::zeros(), cmd: None, safe_state: false, fault: FaultCode::None, saturated: false };
+        }
+        let mut obs = GaitObservation::new(sensors.t_s, rt.phase, rt.in_swing, sensors.q, sensors.qd, rt.q, rt.qd);
+        obs.x_ref = Some(rt.x);
+        obs.xd_ref = Some(rt.xd);
+        let c = self.controller.step(&obs);
+        let safe = self.supervisor.filter(sensors.t_s, &obs, &c);
+        let cmd = CmdInfo { x: c.x, joint_window: c.joint_window, k_x: [c.k_x[(0, 0)], c.k_x[(0, 1)], c.k_x[(1, 1)]], k_q: c.k_q, swing_weight: c.swing_weight };
+        ControlOutput { tau_nm: safe.tau_nm, cmd: Some(cmd), safe_state: safe.safe_state, fault: safe.fault, saturated: safe.saturated }
+    }
+
+    /// Record stage: the swing statistics of the tick and (every `record_every`-th tick) its
+    /// [`TickRecord`], from the reference, the control output and the simulated device's
+    /// [`SimulatedGaitTrainer::last_step`] (the true state at the start of the tick).
+    fn record_stage(&self, rt: &RefTick, out: &ControlOutput, acc: &mut CycleAcc, sink: &mut dyn TickSink) {
+        let step = self.device.last_step();
+        let hybrid = matches!(self.params.controller, SessionController::HybridAan | SessionController::HybridAanEqual);
+        let gains = active_gains(&out.cmd, hybrid, rt.phase);
+        // the true ankle (the controller's is from the measurement, which may be faulty)
+        let ankle = ankle_position(&self.params.plant.geometry, &step.pose);
+        accumulate(acc, rt, step, &ankle, &gains.1);
+        if sink.enabled() && self.tick % self.params.record_every as u64 == 0 {
+            sink.record(&self.tick_record(rt, out, step, ankle, gains));
+        }
+    }
+
+    fn tick_record(&self, rt: &RefTick, out: &ControlOutput, step: &PlantStep, ankle: Vec2, gains: ([f64; 3], Vec2, f64, u8)) -> TickRecord {
+        let (k_x, k_q, swing_weight, jw) = gains;
+        let c = &step.contact;
+        TickRecord {
+            t_s: step.t_s,
+            cycle: self.cycle,
+            phase: rt.phase,
+            in_swing: rt.in_swing,
+            swing_window: if rt.in_swing { rt.swing_window as i8 } else { -1 },
+            joint_window: jw,
+            q: step.pose.q,
+            qd: step.qd,
+            q_ref: rt.q,
+            qd_ref: rt.qd,
+            q_int: step.subject.q_int,
+            ankle,
+            ankle_ref: rt.x,
+            tau_robot: step.tau_robot,
+            tau_subject: step.tau_subject,
+            tau_spastic: step.subject.spastic_nm,
+            tau_contact: c.joint_torque_nm,
+            heel_force: c.heel_force_n,
+            toe_force: c.toe_force_n,
+            toe_clearance_m: c.toe_height_m,
+            heel_clearance_m: c.heel_height_m,
+            foot_contact: c.any_contact(),
+            k_x,
+            k_q,
+            swing_weight,
+            safe_state: out.safe_state,
+            fault_code: out.fault as u8,
+            saturated: out.saturated,
+        }
+    }
+
+    /// The end-of-cycle event boundary: the AAN updates (the session owns the cycle boundary and
+    /// tells the controller, [`GaitController::cycle_boundary`]), the cycle record, and for a
+    /// complete cycle the subject's next step.
+    fn cycle_boundary(&mut self, complete: bool, acc: &CycleAcc, cycles: &mut dyn CycleSink) {
+        if complete && self.params.controller != SessionController::Off {
+            self.controller.cycle_boundary();
+        }
+        cycles.record_cycle(&self.cycle_record(complete, acc));
+        if complete {
+            self.cycle += 1;
+            self.device.start_subject_step();
+        }
+    }
+
+    fn cycle_record(&self, complete: bool, acc: &CycleAcc) -> CycleRecord {
         let c = &self.controller;
-        let empty = CycleWindow { k_bar: [1.0, 0.0, 1.0], k_x: [0.0; 3], f: 0.0, e_mean: Vec2::zeros(), q_mean: Vec2::zeros(), k_q_mean: Vec2::zeros(), samples: 0 };
-        let mut windows = [empty; MAX_SWING_WINDOWS];
-        let mut lam = 0.0;
-        for (w, win) in windows.iter_mut().enumerate().take(n_win) {
-            let kb = c.hybrid.state.k_bar[w];
-            let kx = c.hybrid.state.k_x[w];
-            let n = acc.n[w].max(1) as f64;
-            *win = CycleWindow {
-                k_bar: [kb[(0, 0)], 0.5 * (kb[(0, 1)] + kb[(1, 0)]), kb[(1, 1)]],
-                k_x: [kx[(0, 0)], 0.5 * (kx[(0, 1)] + kx[(1, 0)]), kx[(1, 1)]],
-                f: if hybrid { c.hybrid.state.last[w].f } else { 0.0 },
-                e_mean: acc.e[w] / n,
-                q_mean: acc.q[w] / n,
-                k_q_mean: acc.kq[w] / n,
-                samples: acc.n[w],
-            };
-            lam += sym_eig2(&kb).0;
-        }
-        let mut joint_windows = [CycleJointWindow { k: Vec2::zeros(), b: Vec2::zeros(), f_k: Vec2::zeros() }; JOINT_WINDOWS];
-        let (mut jsum, mut jn) = (0.0, 0);
-        for (w, jw) in joint_windows.iter_mut().enumerate() {
-            let s = &c.joint.state;
-            *jw = CycleJointWindow { k: s.k[w], b: s.b[w], f_k: s.last_f_k[w] };
-            if (w as f64 + 0.5) / JOINT_WINDOWS as f64 >= sf {
-                jsum += 0.5 * (s.k[w].x + s.k[w].y);
-                jn += 1;
-            }
-        }
+        let hybrid = matches!(self.params.controller, SessionController::HybridAan | SessionController::HybridAanEqual);
+        let n_win = c.hybrid.n_windows();
+        let (windows, lam_mean) = swing_windows(c, hybrid, acc);
+        let (joint_windows, joint_mean) = joint_windows(c, self.params.reference.stance_fraction());
         let stiffness = match self.params.controller {
             SessionController::Off => f64::NAN,
-            SessionController::JointAan => jsum / jn.max(1) as f64,
-            _ => lam / n_win as f64,
+            SessionController::JointAan => joint_mean,
+            _ => lam_mean,
         };
         let nt = acc.ticks.max(1) as f64;
-        let d = &self.subject.draw;
+        let d = &self.device.subject().draw;
+        let treadmill = self.params.treadmill.is_some();
         CycleRecord {
             cycle: self.cycle,
             aan_step: if hybrid { c.hybrid.state.step } else { c.joint.state.step },
-            t_start_s: t_start,
+            t_start_s: acc.t_start_s,
             complete,
             stiffness,
             n_windows: n_win as u8,
             windows,
             joint_windows,
-            min_toe_clearance_m: if self.params.treadmill.is_some() && acc.swing_ticks > 0 { acc.min_toe } else { f64::NAN },
-            mid_swing_clearance_m: if self.params.treadmill.is_some() && acc.mid_toe.is_finite() { acc.mid_toe } else { f64::NAN },
+            min_toe_clearance_m: if treadmill && acc.swing_ticks > 0 { acc.min_toe } else { f64::NAN },
+            mid_swing_clearance_m: if treadmill && acc.mid_toe.is_finite() { acc.mid_toe } else { f64::NAN },
             swing_contact_events: acc.contact_events,
             swing_contact_ticks: acc.contact_ticks,
             mean_ankle_error_m: acc.err_sum / acc.swing_ticks.max(1) as f64,
@@ -1214,6 +943,80 @@ impl GaitSession {
             subject_phase_lag_s: d.phase_lag_s,
         }
     }
+}
+
+/// Statistics stage of one tick (state at the start of the tick): joint errors over the cycle;
+/// in swing the per-window ankle errors, joint angles and active joint stiffness, the toe
+/// clearance and the foot–belt contacts.
+fn accumulate(acc: &mut CycleAcc, rt: &RefTick, step: &PlantStep, ankle: &Vec2, k_q: &Vec2) {
+    let e = rt.x - ankle;
+    let eq = rt.q - step.pose.q;
+    acc.joint_sq += eq.component_mul(&eq);
+    acc.ticks += 1;
+    let contact = &step.contact;
+    let any_contact = contact.any_contact();
+    if rt.in_swing {
+        let w = rt.swing_window as usize;
+        acc.e[w] += e;
+        acc.q[w] += step.pose.q;
+        acc.kq[w] += k_q;
+        acc.n[w] += 1;
+        let en = crate::math::sqrt(e.x * e.x + e.y * e.y);
+        acc.err_sum += en;
+        acc.err_max = acc.err_max.max(en);
+        acc.swing_ticks += 1;
+        acc.min_toe = acc.min_toe.min(contact.toe_height_m);
+        if rt.mid_swing {
+            acc.mid_toe = acc.mid_toe.min(contact.toe_height_m);
+        }
+        if any_contact {
+            acc.contact_ticks += 1;
+            if !acc.was_contact {
+                acc.contact_events += 1;
+            }
+        }
+    }
+    acc.was_contact = any_contact;
+}
+
+/// Per-swing-window summary of a cycle and the mean over the windows of λ_max(K̄).
+fn swing_windows(c: &GaitController, hybrid: bool, acc: &CycleAcc) -> ([CycleWindow; MAX_SWING_WINDOWS], f64) {
+    let n_win = c.hybrid.n_windows();
+    let empty = CycleWindow { k_bar: [1.0, 0.0, 1.0], k_x: [0.0; 3], f: 0.0, e_mean: Vec2::zeros(), q_mean: Vec2::zeros(), k_q_mean: Vec2::zeros(), samples: 0 };
+    let mut windows = [empty; MAX_SWING_WINDOWS];
+    let mut lam = 0.0;
+    for (w, win) in windows.iter_mut().enumerate().take(n_win) {
+        let kb = c.hybrid.state.k_bar[w];
+        let kx = c.hybrid.state.k_x[w];
+        let n = acc.n[w].max(1) as f64;
+        *win = CycleWindow {
+            k_bar: [kb[(0, 0)], 0.5 * (kb[(0, 1)] + kb[(1, 0)]), kb[(1, 1)]],
+            k_x: [kx[(0, 0)], 0.5 * (kx[(0, 1)] + kx[(1, 0)]), kx[(1, 1)]],
+            f: if hybrid { c.hybrid.state.last[w].f } else { 0.0 },
+            e_mean: acc.e[w] / n,
+            q_mean: acc.q[w] / n,
+            k_q_mean: acc.kq[w] / n,
+            samples: acc.n[w],
+        };
+        lam += sym_eig2(&kb).0;
+    }
+    (windows, lam / n_win as f64)
+}
+
+/// Per-joint-window summary of a cycle and the mean over the windows in swing of
+/// (k̄_hip + k̄_knee)/2.
+fn joint_windows(c: &GaitController, stance_fraction: f64) -> ([CycleJointWindow; JOINT_WINDOWS], f64) {
+    let mut joint_windows = [CycleJointWindow { k: Vec2::zeros(), b: Vec2::zeros(), f_k: Vec2::zeros() }; JOINT_WINDOWS];
+    let (mut jsum, mut jn) = (0.0, 0);
+    let s = &c.joint.state;
+    for (w, jw) in joint_windows.iter_mut().enumerate() {
+        *jw = CycleJointWindow { k: s.k[w], b: s.b[w], f_k: s.last_f_k[w] };
+        if (w as f64 + 0.5) / JOINT_WINDOWS as f64 >= stance_fraction {
+            jsum += 0.5 * (s.k[w].x + s.k[w].y);
+            jn += 1;
+        }
+    }
+    (joint_windows, jsum / jn.max(1) as f64)
 }
 
 #[cfg(feature = "std")]
@@ -1458,7 +1261,6 @@ mod columns {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gait::contact::treadmill_contact;
     use crate::gait::leg::{mechanical_energy, AnthropometryInput};
 
     fn legs() -> (LegParams, LegParams) {
@@ -1469,87 +1271,10 @@ mod tests {
         (LegParams::from_anthropometry(&a).unwrap(), human)
     }
 
-    #[test]
-    fn shared_trigonometry_gives_the_controllers_own_bits() {
-        // The loop hands the controller J(q) and τ_comp from the tick's one trigonometry; the
-        // controller's own evaluation (kinematics::jacobian, leg::bias_torque) is the second
-        // method: the commands must agree bit for bit.
-        let (_, human) = legs();
-        let p = params(SubjectParams::able_bodied(human, 75.0).unwrap(), SessionController::HybridAan, 3);
-        let s = GaitSession::new(p).unwrap();
-        let cp = p.controller_params;
-        let robot = cp.robot.unwrap();
-        assert_eq!(cp.compensation, Compensation::GravityCoriolis);
-        let mut rng = crate::rng::Rng::new(11);
-        let (mut a, mut b) = (GaitController::new(cp).unwrap(), GaitController::new(cp).unwrap());
-        for i in 0..2000 {
-            let q = Vec2::new(rng.uniform_in(-0.6, 0.8), rng.uniform_in(-0.05, 1.3));
-            let qd = Vec2::new(rng.uniform_in(-4.0, 4.0), rng.uniform_in(-8.0, 8.0));
-            let tr = LegTrig::new(&q);
-            let j = s.plant.jacobian_trig(&tr);
-            assert_eq!(j, jacobian(&cp.geometry, &q));
-            let t = i as f64 * 1e-3;
-            let ph = (t / 1.1).fract();
-            let mut o = GaitObservation::new(t, ph, ph >= 0.6, q, qd, q + Vec2::new(0.02, -0.03), qd * 0.9);
-            let plain = a.step(&o);
-            o.jacobian = Some(j);
-            o.tau_comp_nm = Some(bias_torque_trig(&robot, &tr, &qd));
-            let shared = b.step(&o);
-            assert_eq!(plain, shared, "tick {i}");
-        }
-    }
-
     fn params(subject: SubjectParams, ctrl: SessionController, seed: u64) -> GaitSessionParams {
         let (plant, _) = legs();
         let r = ReferenceGait::schwartz2008_free(1.1, 0.6).unwrap();
         GaitSessionParams::new(plant, subject, r, ctrl, seed).unwrap()
-    }
-
-    #[test]
-    fn fused_reference_matches_reference_module() {
-        let p = params(SubjectParams::able_bodied(legs().1, 75.0).unwrap(), SessionController::HybridAan, 1);
-        let s = GaitSession::new(p).unwrap();
-        for i in 0..300 {
-            let t = i as f64 * 0.0137;
-            let (ph, sw, q, qd) = s.reference_at(t);
-            let r = p.reference.sample(t);
-            assert!((q - r.q).norm() < 1e-12 && (qd - r.qd).norm() < 1e-10);
-            assert_eq!(ph, r.phase);
-            assert_eq!(sw, r.in_swing);
-        }
-    }
-
-    #[test]
-    fn fused_plant_matches_leg_and_contact_modules() {
-        use crate::gait::contact::BodyWeightSupport;
-        use crate::gait::leg::{forward_dynamics, gravity_torque};
-        use crate::rng::Rng;
-        let (plant, human) = legs();
-        let r = ReferenceGait::schwartz2008_free(1.1, 0.6).unwrap();
-        // belt 8 cm above the reference's lowest point so that random poses often touch it
-        let t = TreadmillParams::with_belt_height(reference_belt_height(&plant.geometry, &r) + 0.08).unwrap();
-        let bws = BodyWeightSupport::new(0.7).unwrap();
-        let f = FusedPlant::new(&plant, &human, bws.fraction, Some(t));
-        let mut rng = Rng::new(11);
-        let mut n_contact = 0;
-        for _ in 0..2000 {
-            let q = Vec2::new(rng.uniform_in(-0.5, 0.8), rng.uniform_in(0.0, 1.2));
-            let qd = Vec2::new(rng.uniform_in(-4.0, 4.0), rng.uniform_in(-6.0, 6.0));
-            let tau = Vec2::new(rng.uniform_in(-50.0, 50.0), rng.uniform_in(-50.0, 50.0));
-            let c = treadmill_contact(&t, &plant.geometry, &q, &qd);
-            let want = forward_dynamics(&plant, &q, &qd, &(tau + c.joint_torque_nm + bws.support_torque(&human, &q)));
-            let got = f.eval(&q, &qd, &tau);
-            assert!((got.qdd - want).norm() < 1e-9 * (1.0 + want.norm()), "{} vs {}", got.qdd, want);
-            assert!((got.contact.joint_torque_nm - c.joint_torque_nm).norm() < 1e-9 * (1.0 + c.joint_torque_nm.norm()));
-            assert!((got.contact.toe_height_m - c.toe_height_m).abs() < 1e-12 && (got.contact.heel_height_m - c.heel_height_m).abs() < 1e-12);
-            assert_eq!(got.contact.any_contact(), c.any_contact());
-            n_contact += c.any_contact() as u32;
-            // BWS scales only the human part of gravity
-            let g_eff = gravity_torque(&plant, &q) - gravity_torque(&human, &q) * 0.7;
-            let f0 = FusedPlant::new(&plant, &human, 0.7, None).eval(&q, &Vec2::zeros(), &Vec2::zeros()).qdd;
-            assert!((f0 - forward_dynamics(&plant, &q, &Vec2::zeros(), &(gravity_torque(&plant, &q) - g_eff))).norm() < 1e-9 * (1.0 + f0.norm()));
-        }
-        assert!(n_contact > 100, "contact sampled {n_contact}");
     }
 
     #[test]
@@ -1584,7 +1309,8 @@ mod tests {
             p.initial_q = Some(Vec2::new(0.8, 0.4));
             p.initial_qd = Some(Vec2::new(0.0, 0.0));
             let mut s = GaitSession::new(p).unwrap();
-            let e0 = mechanical_energy(&p.plant, &s.q, &s.qd);
+            let (q0, qd0) = s.state();
+            let e0 = mechanical_energy(&p.plant, &q0, &qd0);
             let mut max_err: f64 = 0.0;
             let mut first_half: f64 = 0.0;
             for c in 0..4 {

@@ -53,8 +53,8 @@
 //! difference to the direct evaluation is tested below). Outside the tabulated cycle it falls back
 //! to the direct evaluation [`intended`].
 use crate::error::{in_range, non_negative, positive, ParamError};
-use crate::gait::kinematics::{ankle_position, LegGeometry};
-use crate::gait::leg::{inverse_dynamics_trig, mass_matrix_trig, LegParams, LegTrig};
+use crate::gait::kinematics::{ankle_position, inverse_kinematics, jacobian, jacobian_dot_qd, LegGeometry, LegPose};
+use crate::gait::leg::{inverse_dynamics, mass_matrix, LegParams};
 use crate::gait::reference::ReferenceGait;
 use crate::math::{Mat2, Vec2};
 use crate::rng::Rng;
@@ -403,8 +403,6 @@ pub fn ankle_angle_center(g: &LegGeometry, reference: &ReferenceGait) -> f64 {
 /// Step scaling in polar coordinates about the hip: the angle θ of the hip→ankle line is scaled
 /// about `theta_c` by `s(t)` (with `ṡ`, `s̈`), the distance r (the knee angle) is kept. Takes and
 /// returns the ankle position, velocity and acceleration.
-/// Always inlined (once per plan node, in [`start_cycle`]).
-#[inline(always)]
 fn scale_step_polar(x: &Vec2, v: &Vec2, a: &Vec2, theta_c: f64, s: [f64; 3]) -> (Vec2, Vec2, Vec2) {
     // p = (x, u) with u = −y (down positive): θ = atan2(x, u), r = |p|
     let p = Vec2::new(x.x, -x.y);
@@ -541,9 +539,8 @@ fn intended_reach_max(g: &LegGeometry) -> f64 {
     crate::math::sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * crate::math::cos(MIN_INTENDED_KNEE_RAD))
 }
 
-/// Always inlined: into [`start_cycle`]'s node loop, where the loop-invariant parameter
-/// arithmetic (lengths, inertias, reach) is hoisted and the unused outputs are never stored.
-#[inline(always)]
+/// [`intended`] with the feed-forward leg and the reach limit given (computed once per
+/// [`start_cycle`]).
 fn intended_with(
     p: &SubjectParams,
     ff_leg: &LegParams,
@@ -555,16 +552,16 @@ fn intended_with(
     let g = &p.leg.geometry;
     let (d, sv, lv) = deviations_at(s, reference, t);
     let ts = t - d.phase_lag_s;
-    let r = reference.sample_mean_inlined(ts);
+    let r = reference.sample_mean(ts);
     // displayed ankle path at the lagged time; derivatives w.r.t. device time:
     // ṫ_s = 1 − laġ, ẗ_s = −lag̈
     let w = 1.0 - lv[0];
     let qd_r = r.qd * w;
     let qdd_r = r.qdd * (w * w) - r.qd * lv[1];
-    let kr = Kin2::new(g, &r.q);
-    let (xa, j_r) = (kr.ankle(), kr.jacobian());
+    let pose_r = LegPose::new(&r.q);
+    let (xa, j_r) = (ankle_position(g, &pose_r), jacobian(g, &pose_r));
     let xd = j_r * qd_r;
-    let xdd = j_r * qdd_r + kr.jdot_qd(&qd_r);
+    let xdd = j_r * qdd_r + jacobian_dot_qd(g, &pose_r, &qd_r);
     // shorter step: angular excursion of the hip→ankle line scaled about θ_c, leg length kept
     // (s ramps in stance); skipped when s ≡ 1
     let (mut x, mut v, mut a) = if d.step_scale != 1.0 || sv[0] != 0.0 || sv[1] != 0.0 {
@@ -593,91 +590,17 @@ fn intended_with(
         let scale = rn.clamp(r_min, r_max) / rn.max(1e-12);
         x *= scale;
     }
-    // one trigonometry of q for the kinematics and both dynamics terms
-    let (q, trq) = match ik_trig(g, &x) {
-        Some(v) => v,
-        None => (r.q, LegTrig::new(&r.q)),
-    };
-    let kq = Kin2::from_trig(g, &trq);
-    let j = kq.jacobian();
+    let q = inverse_kinematics(g, &x).unwrap_or(r.q);
+    // one kinematics stage of the intended pose for the kinematics and both dynamics terms
+    let pose = LegPose::new(&q);
+    let j = jacobian(g, &pose);
     let qd = solve2(&j, &v);
-    let qdd = solve2(&j, &(a - kq.jdot_qd(&qd)));
-    let mut tau = inverse_dynamics_trig(ff_leg, &trq, &qd, &qdd);
+    let qdd = solve2(&j, &(a - jacobian_dot_qd(g, &pose, &qd)));
+    let mut tau = inverse_dynamics(ff_leg, &pose, &qd, &qdd);
     if let Some(load) = &p.adapted_load {
-        tau += mass_matrix_trig(load, &trq) * qdd;
+        tau += mass_matrix(load, &pose) * qdd;
     }
     IntendedSample { ankle_m: x, ankle_vel_m_s: v, q, qd, qdd, tau_ff_nm: tau }
-}
-
-/// [`crate::gait::kinematics::inverse_kinematics`] (the same `q` to rounding) together with the
-/// trigonometry of the result, from the triangle instead of `sincos`: with `r = |x|`, the
-/// hip→ankle angle β (`sin β = x/r`, `cos β = −y/r`) and ψ = q1 − β (`sin ψ = l2 sin q2 / r`,
-/// `cos ψ = (l1 + l2 cos q2) / r`, law of cosines), sin/cos of q1 = β + ψ and of φ = q1 − q2 by
-/// angle addition, and q1 = atan2(sin q1, cos q1), q2 = atan2(sin q2, cos q2) ([`crate::elementary::atan2`]). Equal to [`LegTrig::new`]`(q)` to rounding
-/// (checked in the tests).
-/// Always inlined (once per plan node, in [`start_cycle`]).
-#[inline(always)]
-fn ik_trig(g: &LegGeometry, x: &Vec2) -> Option<(Vec2, LegTrig)> {
-    let (l1, l2) = (g.thigh_length_m, g.shank_length_m);
-    let r2 = x.x * x.x + x.y * x.y;
-    let c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
-    if !(-1.0..=1.0).contains(&c2) || r2 <= 0.0 {
-        return None;
-    }
-    // sin q2 ≥ 0 on the knee-flexed branch; (1 − c)(1 + c) avoids the cancellation of 1 − c²
-    let s2 = crate::math::sqrt((1.0 - c2) * (1.0 + c2));
-    // q2 = acos c2 as atan2(sin, cos) (the table atan2, a third of libm's acos)
-    let q2 = crate::math::atan2(s2, c2);
-    let inv_r = 1.0 / crate::math::sqrt(r2);
-    let (sb, cb) = (x.x * inv_r, -x.y * inv_r);
-    let (ss, cs) = (l2 * s2 * inv_r, (l1 + l2 * c2) * inv_r);
-    let s1 = sb * cs + cb * ss;
-    let c1 = cb * cs - sb * ss;
-    let sp = s1 * c2 - c1 * s2;
-    let cp = c1 * c2 + s1 * s2;
-    // q1 = β + ψ from its own sine and cosine: one atan2 instead of one for β and one for ψ
-    // (the hip angle stays well inside (−π, π))
-    Some((Vec2::new(crate::math::atan2(s1, c1), q2), LegTrig { s1, c1, sp, cp, s2, c2 }))
-}
-
-/// Ankle position, Jacobian and `J̇ q̇` from one trigonometry (same formulas as
-/// [`crate::gait::kinematics`]; checked against it in the tests).
-#[derive(Clone, Copy)]
-struct Kin2 {
-    s1: f64,
-    c1: f64,
-    s12: f64,
-    c12: f64,
-    l1: f64,
-    l2: f64,
-}
-
-impl Kin2 {
-    #[inline]
-    fn new(g: &LegGeometry, q: &Vec2) -> Self {
-        let ((s1, c1), (s12, c12)) = (crate::math::sincos(q.x), crate::math::sincos(q.x - q.y));
-        Self { s1, c1, s12, c12, l1: g.thigh_length_m, l2: g.shank_length_m }
-    }
-    /// From an evaluated [`LegTrig`] (φ = q1 − q2 is the absolute shank angle).
-    #[inline]
-    fn from_trig(g: &LegGeometry, tr: &LegTrig) -> Self {
-        Self { s1: tr.s1, c1: tr.c1, s12: tr.sp, c12: tr.cp, l1: g.thigh_length_m, l2: g.shank_length_m }
-    }
-    #[inline]
-    fn ankle(&self) -> Vec2 {
-        Vec2::new(self.l1 * self.s1 + self.l2 * self.s12, -self.l1 * self.c1 - self.l2 * self.c12)
-    }
-    #[inline]
-    fn jacobian(&self) -> Mat2 {
-        let (l1, l2) = (self.l1, self.l2);
-        Mat2::new(l1 * self.c1 + l2 * self.c12, -l2 * self.c12, l1 * self.s1 + l2 * self.s12, -l2 * self.s12)
-    }
-    #[inline]
-    fn jdot_qd(&self, qd: &Vec2) -> Vec2 {
-        let (w1, w12) = (qd.x, qd.x - qd.y);
-        let (l1, l2) = (self.l1, self.l2);
-        Vec2::new(-l1 * self.s1 * w1 * w1 - l2 * self.s12 * w12 * w12, l1 * self.c1 * w1 * w1 + l2 * self.c12 * w12 * w12)
-    }
 }
 
 /// Solve `J y = b` with a floor on |det J| (bounded result near the singular pose).
@@ -694,12 +617,11 @@ fn solve2(j: &Mat2, b: &Vec2) -> Vec2 {
 
 /// Intended `(q, q̇, τ_ff)` at device time `t`: from the tabulated plan when `t` lies in it,
 /// otherwise by direct evaluation.
-#[inline(always)]
+#[inline]
 pub fn intended_q_qd_ff(p: &SubjectParams, s: &SubjectState, reference: &ReferenceGait, t: f64) -> (Vec2, Vec2, Vec2) {
     let u = (t - s.plan_t0_s) * s.plan_rate;
     if s.plan_valid && u >= 0.0 && u <= PLAN_NODES as f64 {
-        // u ∈ [0, PLAN_NODES] here: a 32-bit conversion is exact and cheaper than the usize one
-        let k = (u as u32 as usize).min(PLAN_NODES - 1);
+        let k = (u as usize).min(PLAN_NODES - 1);
         let f = u - k as f64;
         let [c0, c1, c2, c3] = s.plan_q[k];
         let q = c0 + (c1 + (c2 + c3 * f) * f) * f;
@@ -726,23 +648,9 @@ pub fn spastic_torque(p: &SubjectParams, qd: &Vec2) -> Vec2 {
     }
 }
 
-/// `x.clamp(-l, l)` without `f64::clamp`'s `min <= max` assertion (`l` ≥ 0: validated torque
-/// limit × strength); the same comparisons, so the same result (NaN stays NaN).
-#[inline(always)]
-fn clamp_sym(x: f64, l: f64) -> f64 {
-    if x < -l {
-        -l
-    } else if x > l {
-        l
-    } else {
-        x
-    }
-}
-
 /// Joint torque the subject produces at device time `t` with the leg at `(q, q̇)` (N·m):
 /// `τ_vol + τ_sp + τ_pas` (module docs). Allocation-free; records the components in `s.last`.
-/// Always inlined (once per tick in the session loop).
-#[inline(always)]
+#[inline]
 pub fn torque(p: &SubjectParams, s: &mut SubjectState, t: f64, q: &Vec2, qd: &Vec2, reference: &ReferenceGait) -> Vec2 {
     let passive = -p.passive_damping_nm_s_per_rad.component_mul(qd);
     let spastic = spastic_torque(p, qd);
@@ -750,7 +658,7 @@ pub fn torque(p: &SubjectParams, s: &mut SubjectState, t: f64, q: &Vec2, qd: &Ve
         let (qi, qdi, ff) = intended_q_qd_ff(p, s, reference, t);
         let cmd = p.stiffness_nm_per_rad.component_mul(&(qi - q)) + p.damping_nm_s_per_rad.component_mul(&(qdi - qd)) + ff;
         let lim = p.max_torque_nm * p.strength_scale;
-        let sat = Vec2::new(clamp_sym(cmd.x, lim.x), clamp_sym(cmd.y, lim.y));
+        let sat = Vec2::new(cmd.x.clamp(-lim.x, lim.x), cmd.y.clamp(-lim.y, lim.y));
         (sat * p.motor_ability, qi)
     } else {
         (Vec2::zeros(), *q)
@@ -770,43 +678,6 @@ mod tests {
 
     fn reference() -> ReferenceGait {
         ReferenceGait::schwartz2008_free(1.1, 0.6).unwrap()
-    }
-
-    #[test]
-    fn ik_trig_matches_inverse_kinematics_and_sincos() {
-        use crate::gait::kinematics::inverse_kinematics;
-        let g = leg().geometry;
-        for &(a, b) in &[(0.3, 0.5), (-0.4, 1.1), (0.7, 0.05), (0.0, 2.0), (-0.9, 0.3)] {
-            let x = ankle_position(&g, &Vec2::new(a, b));
-            let (q, tr) = ik_trig(&g, &x).unwrap();
-            assert!((q - inverse_kinematics(&g, &x).unwrap()).norm() < 1e-14);
-            assert!((q - Vec2::new(a, b)).norm() < 1e-9);
-            let t = LegTrig::new(&q);
-            for (u, v) in [(tr.s1, t.s1), (tr.c1, t.c1), (tr.sp, t.sp), (tr.cp, t.cp), (tr.s2, t.s2), (tr.c2, t.c2)] {
-                assert!((u - v).abs() < 1e-14, "{u} vs {v}");
-            }
-        }
-        // out of reach: no solution, like inverse_kinematics
-        assert!(ik_trig(&g, &Vec2::new(0.0, -2.0)).is_none());
-    }
-
-    #[test]
-    fn fused_kinematics_and_mean_reference_match_their_modules() {
-        use crate::gait::kinematics::{jacobian, jacobian_dot_qd};
-        let g = leg().geometry;
-        for &(a, b, c, d) in &[(0.3, 0.5, 1.0, -2.0), (-0.4, 1.1, -3.0, 4.0), (0.7, 0.05, 0.2, 0.1)] {
-            let (q, qd) = (Vec2::new(a, b), Vec2::new(c, d));
-            let k = Kin2::new(&g, &q);
-            assert!((k.ankle() - ankle_position(&g, &q)).norm() < 1e-15);
-            assert!((k.jacobian() - jacobian(&g, &q)).norm() < 1e-15);
-            assert!((k.jdot_qd(&qd) - jacobian_dot_qd(&g, &q, &qd)).norm() < 1e-14);
-        }
-        let r = reference();
-        for i in 0..20 {
-            let t = 0.057 * i as f64;
-            let (a, b) = (r.sample_mean(t), r.sample(t));
-            assert!((a.q - b.q).norm() < 1e-13 && (a.qd - b.qd).norm() < 1e-11 && (a.qdd - b.qdd).norm() < 1e-9);
-        }
     }
 
     #[test]
