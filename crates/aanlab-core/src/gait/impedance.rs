@@ -31,7 +31,7 @@
 use crate::error::{non_negative, ParamError};
 use crate::gait::hybrid_aan::{swing_window, HybridAan, HybridAanParams, HybridAanSnapshot};
 use crate::gait::joint_aan::{joint_window, JointAan, JointAanParams, JointAanSnapshot};
-use crate::gait::kinematics::{jacobian, LegGeometry, LegPose, Pose};
+use crate::gait::kinematics::{ankle_position, jacobian, LegGeometry, LegPose, Pose};
 use crate::gait::leg::{bias_torque, gravity_torque, LegParams};
 use crate::math::{Mat2, Vec2};
 
@@ -48,19 +48,12 @@ pub fn endpoint_force(k_x: &Mat2, b_x: &Mat2, x_ref: &Vec2, xd_ref: &Vec2, x: &V
     k_x * (x_ref - x) + b_x * (xd_ref - xd)
 }
 
-/// Ankle position from the Jacobian of the same pose: `x = (J₂₁, −J₁₁)` (compare
-/// [`crate::gait::kinematics::ankle_position`]; saves the second trigonometry evaluation).
-#[inline]
-pub fn ankle_from_jacobian(j: &Mat2) -> Vec2 {
-    Vec2::new(j[(1, 0)], -j[(0, 0)])
-}
-
 /// End-point impedance torque (L-Eq 2–3): `τ_x = J(q)ᵀ F` with F from L-Eq 2 and the ankle
 /// position and velocity from the measured joints.
 #[inline]
 pub fn endpoint_impedance_torque(g: &LegGeometry, k_x: &Mat2, b_x: &Mat2, x_ref: &Vec2, xd_ref: &Vec2, q: &Vec2, qd: &Vec2) -> Vec2 {
-    let j = jacobian(g, q);
-    let x = ankle_from_jacobian(&j);
+    let pose = LegPose::new(q);
+    let (j, x) = (jacobian(g, &pose), ankle_position(g, &pose));
     j.transpose() * endpoint_force(k_x, b_x, x_ref, xd_ref, &x, &(j * qd))
 }
 
@@ -79,16 +72,17 @@ pub fn hybrid_swing_torque(
     qd: &Vec2,
     tau_comp: &Vec2,
 ) -> Vec2 {
-    let j = jacobian(g, q);
-    hybrid_with_jacobian(&j, k_x, b_x, b_q, x_ref, xd_ref, qd_ref, qd, true) + tau_comp
+    let pose = LegPose::new(q);
+    let (j, x) = (jacobian(g, &pose), ankle_position(g, &pose));
+    hybrid_with_jacobian(&j, &x, k_x, b_x, b_q, x_ref, xd_ref, qd_ref, qd, true) + tau_comp
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline]
-fn hybrid_with_jacobian(j: &Mat2, k_x: &Mat2, b_x: &Mat2, b_q: &Vec2, x_ref: &Vec2, xd_ref: &Vec2, qd_ref: &Vec2, qd: &Vec2, joint_d: bool) -> Vec2 {
-    let x = ankle_from_jacobian(j);
+/// `Jᵀ(Kx Δx + Bx Δẋ)` (+ `Bq Δq̇` if `joint_d`) at the pose with ankle `x` and Jacobian `j`.
+fn hybrid_with_jacobian(j: &Mat2, x: &Vec2, k_x: &Mat2, b_x: &Mat2, b_q: &Vec2, x_ref: &Vec2, xd_ref: &Vec2, qd_ref: &Vec2, qd: &Vec2, joint_d: bool) -> Vec2 {
     let xd = j * qd;
-    let t = j.transpose() * endpoint_force(k_x, b_x, x_ref, xd_ref, &x, &xd);
+    let t = j.transpose() * endpoint_force(k_x, b_x, x_ref, xd_ref, x, &xd);
     if joint_d { t + b_q.component_mul(&(qd_ref - qd)) } else { t }
 }
 
@@ -355,16 +349,15 @@ impl GaitController {
         let jw = joint_window(obs.phase);
         let k_q = self.joint.k_q(jw);
         let b_q = self.joint.b_q(jw);
-        // kinematics stage of the measured pose, read by the Jacobian (and through it the ankle)
-        // and the compensation
+        // kinematics stage of the measured pose, read by the ankle, the Jacobian and the
+        // compensation
         let pose = LegPose::new(&obs.q);
-        let j = jacobian(g, &pose);
-        let x = ankle_from_jacobian(&j);
+        let (j, x) = (jacobian(g, &pose), ankle_position(g, &pose));
         let (x_ref, xd_ref) = match (obs.x_ref, obs.xd_ref) {
             (Some(a), Some(b)) => (a, b),
             (xr, xdr) => {
-                let jr = jacobian(g, &obs.q_ref);
-                (xr.unwrap_or_else(|| ankle_from_jacobian(&jr)), xdr.unwrap_or_else(|| jr * obs.qd_ref))
+                let pose_ref = LegPose::new(&obs.q_ref);
+                (xr.unwrap_or_else(|| ankle_position(g, &pose_ref)), xdr.unwrap_or_else(|| jacobian(g, &pose_ref) * obs.qd_ref))
             }
         };
 
@@ -391,8 +384,8 @@ impl GaitController {
             // the cycle)
             let tau_swing = match self.params.mode {
                 ControlMode::JointOnly => tau_joint,
-                ControlMode::Hybrid => hybrid_with_jacobian(&j, k_x, b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, true),
-                ControlMode::EndpointOnly => hybrid_with_jacobian(&j, k_x, b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, false),
+                ControlMode::Hybrid => hybrid_with_jacobian(&j, &x, k_x, b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, true),
+                ControlMode::EndpointOnly => hybrid_with_jacobian(&j, &x, k_x, b_x, &b_q, &x_ref, &xd_ref, &obs.qd_ref, &obs.qd, false),
             };
             if swing_weight >= 1.0 {
                 tau_swing
@@ -434,19 +427,9 @@ impl GaitController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gait::kinematics::ankle_position;
 
     fn geom() -> LegGeometry {
         LegGeometry::new(0.43, 0.45, Vec2::new(-0.05, -0.07), Vec2::new(0.15, -0.07)).unwrap()
-    }
-
-    #[test]
-    fn ankle_from_jacobian_matches_fk() {
-        let g = geom();
-        for &(a, b) in &[(0.2, 0.4), (-0.3, 1.2), (0.6, 0.05)] {
-            let q = Vec2::new(a, b);
-            assert!((ankle_from_jacobian(&jacobian(&g, &q)) - ankle_position(&g, &q)).norm() < 1e-15);
-        }
     }
 
     #[test]
