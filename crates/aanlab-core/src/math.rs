@@ -81,10 +81,3 @@ mod tests {
         }
     }
 }
-
-/// Marks the branch that calls it as rarely taken (fault injections, phase changes, events, stop
-/// checks, degenerate geometry: a few per thousands of ticks), so that LLVM places its blocks and
-/// spill code off the per-tick path of an inlined loop. Does nothing.
-#[cold]
-#[inline(never)]
-pub(crate) fn cold_path() {}

@@ -11,7 +11,7 @@ use counting_alloc::allocations;
 #[test]
 fn controller_step_and_sweep_do_not_allocate() {
     let p = ElbowControllerParams::default();
-    let mgl = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m;
+    let mgl = p.arm.mass_kg * p.arm.gravity_m_per_s2 * p.arm.lc_m;
     for cond in [Condition::Exo, Condition::Fes, Condition::Hybrid] {
         let mut c = ElbowController::new(p, cond, FesCurve::default()).unwrap();
         let mut theta = p.theta_rest_rad;

@@ -11,20 +11,25 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::convert::param_err;
 
+/// Flat names of (possibly nested) number fields: `name` is the field itself, `name => a.b` a
+/// field of a sub-struct (the Python dicts stay flat).
 macro_rules! fields {
-    ($name:ident, $ty:ty, [$($f:ident),* $(,)?]) => {
+    ($name:ident, $ty:ty, [$($f:ident $(=> $($path:ident).+)?),* $(,)?]) => {
         fn $name<'a>(p: &'a mut $ty, key: &str) -> Option<&'a mut f64> {
-            match key { $(stringify!($f) => Some(&mut p.$f),)* _ => None }
+            match key { $(stringify!($f) => Some(fields!(@slot p, $f $(, $($path).+)?)),)* _ => None }
         }
         const _NAMES: &[&str] = &[$(stringify!($f)),*];
     };
+    (@slot $p:ident, $f:ident) => { &mut $p.$f };
+    (@slot $p:ident, $f:ident, $($path:ident).+) => { &mut $p.$($path).+ };
 }
 
 mod ctl_fields {
     use super::ElbowControllerParams;
     fields!(field_mut, ElbowControllerParams, [
-        dt_s, stim_frequency_hz, arm_mass_kg, arm_lc_m, arm_inertia_kgm2, g_m_s2,
-        anchor_prox_along_m, anchor_prox_offset_m, anchor_dist_along_m, anchor_dist_offset_m,
+        dt_s, stim_frequency_hz, arm_mass_kg => arm.mass_kg, arm_lc_m => arm.lc_m, arm_inertia_kgm2 => arm.inertia_kg_m2,
+        g_m_s2 => arm.gravity_m_per_s2, anchor_prox_along_m => cable.proximal_m, anchor_prox_offset_m => cable.proximal_offset_m,
+        anchor_dist_along_m => cable.distal_m, anchor_dist_offset_m => cable.distal_offset_m,
         kp_rad_s_per_nm, ki_rad_s2_per_nm, kd_s, motor_velocity_max_rad_s, motor_torque_limit_nm, velocity_ff_gain,
         gain_fes_initial_hybrid, gain_fes_min, emg_window_s, thr_low_factor, thr_high_factor,
         angle_low_rad, angle_high_rad, flexion_duration_s, flexion_wait_s, hold_s, extension_duration_s,
@@ -32,7 +37,7 @@ mod ctl_fields {
         exo_comp_max_nm, compensation_timeout_s, qs_velocity_max_rad_s, qs_accel_max_rad_s2,
         accel_filter_tau_s, fatigue_window_s, fatigue_timeout_s, theta_min_rad,
         theta_max_rad, velocity_fault_rad_s, velocity_fault_duration_s, load_cell_max_n, stuck_tol_n, stuck_duration_s,
-        stuck_motion_rad_s, slack_force_n, load_cell_filter_tau_s, tension_limit_n, pulley_radius_m, slack_excess_m, slack_duration_s, slack_min_ref_nm, ack_timeout_s,
+        stuck_motion_rad_s, slack_force_n, load_cell_filter_tau_s, tension_limit_n, pulley_radius_m => cable.pulley_radius_m, slack_excess_m, slack_duration_s, slack_min_ref_nm, ack_timeout_s,
         release_velocity_rad_s, release_duration_s,
     ]);
     pub const NAMES: &[&str] = _NAMES;
@@ -42,8 +47,8 @@ mod ctl_fields {
 mod cal_fields {
     use super::CalibrationParams;
     fields!(field_mut, CalibrationParams, [
-        dt_s, pw_start_us, pw_step_us, pw_end_us, stim_s, rest_s, settle_window_s, arm_mass_kg,
-        arm_lc_m, arm_inertia_kgm2, g_m_s2,
+        dt_s, pw_start_us, pw_step_us, pw_end_us, stim_s, rest_s, settle_window_s, arm_mass_kg => arm.mass_kg,
+        arm_lc_m => arm.lc_m, arm_inertia_kgm2 => arm.inertia_kg_m2, g_m_s2 => arm.gravity_m_per_s2,
     ]);
     pub const NAMES: &[&str] = _NAMES;
     pub fn get<'a>(p: &'a mut CalibrationParams, k: &str) -> Option<&'a mut f64> { field_mut(p, k) }
@@ -425,10 +430,12 @@ impl PyElbowController {
     }
 
     /// P(θ) (m) of the controller's anchor geometry (E-Eq 2.4).
-    fn moment_arm_m(&self, theta_rad: f64) -> f64 { self.inner.params().moment_arm_m(theta_rad) }
+    fn moment_arm_m(&self, theta_rad: f64) -> f64 { self.inner.params().cable.moment_arm_m(theta_rad) }
 
     /// Dynamic Arm Module τ = I·θ̈ + m·g·l_c·sin θ (E-Eq 2.2), N·m.
-    fn arm_torque_nm(&self, theta_rad: f64, theta_ddot_rad_s2: f64) -> f64 { self.inner.params().arm_torque_nm(theta_rad, theta_ddot_rad_s2) }
+    fn arm_torque_nm(&self, theta_rad: f64, theta_ddot_rad_s2: f64) -> f64 {
+        self.inner.params().arm.inverse_dynamics_nm(&aanlab_core::elbow::arm::ElbowAngle::new(theta_rad), theta_ddot_rad_s2)
+    }
 }
 
 /// The automatic calibration sweep (E-Sec 2.2.5), stepped from Python.

@@ -1,7 +1,7 @@
 //! Bindings of the elbow plant: `aanlab_core::elbow::{arm, exosuit, emg, subject}`.
 //! Thin: a dict of SI overrides in, NumPy arrays out; loops run in Rust without the GIL.
 //! Use the curated `aanlab.elbow.plant` / `aanlab.elbow.subjects` modules instead.
-use aanlab_core::elbow::arm::{self, ArmInput, ArmParams, ArmSpec, ArmState, Integrator};
+use aanlab_core::elbow::arm::{self, ArmInput, ArmParams, ArmSpec, ArmState, ElbowAngle, Integrator};
 use aanlab_core::elbow::emg::{self, EmgParams, EmgSpec, EmgState};
 use aanlab_core::elbow::exosuit::{self, ExosuitInput, ExosuitParams, ExosuitSpec, ExosuitState};
 use aanlab_core::elbow::subject::{self, IntentLevel, Sex, SubjectParams, SubjectSpec, SubjectState, VariabilitySpec, E_TABLE_3_1};
@@ -56,11 +56,11 @@ fn check_len(field: &str, got: usize, want: usize) -> PyResult<()> {
 
 fn arm_slots(s: &mut ArmSpec) -> [(&'static str, &mut f64); 11] {
     [
-        ("mass_kg", &mut s.mass_kg),
-        ("lc_m", &mut s.lc_m),
-        ("inertia_kg_m2", &mut s.inertia_kg_m2),
+        ("mass_kg", &mut s.segment.mass_kg),
+        ("lc_m", &mut s.segment.lc_m),
+        ("inertia_kg_m2", &mut s.segment.inertia_kg_m2),
         ("forearm_length_m", &mut s.forearm_length_m),
-        ("gravity_m_per_s2", &mut s.gravity_m_per_s2),
+        ("gravity_m_per_s2", &mut s.segment.gravity_m_per_s2),
         ("damping_nm_s_per_rad", &mut s.damping_nm_s_per_rad),
         ("theta_min_rad", &mut s.theta_min_rad),
         ("theta_max_rad", &mut s.theta_max_rad),
@@ -167,7 +167,8 @@ impl PyArmParams {
             w.push(st.theta_dot_rad_per_s);
             e.push(p.energy(&st));
             for &t in &tau {
-                arm::step(&p, &mut st, &ArmInput { external_torque_nm: t, ..Default::default() }, dt_s);
+                let angle = ElbowAngle::new(st.theta_rad);
+                arm::step(&p, &mut st, &angle, &ArmInput { external_torque_nm: t, ..Default::default() }, dt_s);
                 q.push(st.theta_rad);
                 w.push(st.theta_dot_rad_per_s);
                 e.push(p.energy(&st));
@@ -190,16 +191,16 @@ fn exo_slots(s: &mut ExosuitSpec) -> [(&'static str, &mut f64); 20] {
         ("rated_torque_nm", &mut s.rated_torque_nm),
         ("no_load_speed_rad_per_s", &mut s.no_load_speed_rad_per_s),
         ("velocity_bandwidth_rad_per_s", &mut s.velocity_bandwidth_rad_per_s),
-        ("pulley_radius_m", &mut s.pulley_radius_m),
+        ("pulley_radius_m", &mut s.cable.pulley_radius_m),
         ("cable_stiffness_n_per_m", &mut s.cable_stiffness_n_per_m),
         ("cable_damping_n_s_per_m", &mut s.cable_damping_n_s_per_m),
         ("sheath_friction_coeff", &mut s.sheath_friction_coeff),
         ("sheath_wrap_rad", &mut s.sheath_wrap_rad),
         ("sheath_slip_speed_m_per_s", &mut s.sheath_slip_speed_m_per_s),
-        ("anchor_proximal_m", &mut s.anchor_proximal_m),
-        ("anchor_proximal_offset_m", &mut s.anchor_proximal_offset_m),
-        ("anchor_distal_m", &mut s.anchor_distal_m),
-        ("anchor_distal_offset_m", &mut s.anchor_distal_offset_m),
+        ("anchor_proximal_m", &mut s.cable.proximal_m),
+        ("anchor_proximal_offset_m", &mut s.cable.proximal_offset_m),
+        ("anchor_distal_m", &mut s.cable.distal_m),
+        ("anchor_distal_offset_m", &mut s.cable.distal_offset_m),
         ("load_cell_range_n", &mut s.load_cell_range_n),
         ("load_cell_noise_n", &mut s.load_cell_noise_n),
     ]
@@ -250,17 +251,17 @@ impl PyExosuitParams {
 
     /// P(θ) (m) for an array of θ (rad), E-Eq 2.4.
     fn moment_arm_m<'py>(&self, py: Python<'py>, theta_rad: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(arr(py, theta_rad.as_slice()?.iter().map(|&t| self.inner.moment_arm_m(t)).collect()))
+        Ok(arr(py, theta_rad.as_slice()?.iter().map(|&t| self.inner.cable().moment_arm_m(t)).collect()))
     }
 
     /// L(θ) (m): straight cable length between the anchors.
     fn cable_length_m<'py>(&self, py: Python<'py>, theta_rad: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(arr(py, theta_rad.as_slice()?.iter().map(|&t| self.inner.cable_length_m(t)).collect()))
+        Ok(arr(py, theta_rad.as_slice()?.iter().map(|&t| self.inner.cable().length_m(t)).collect()))
     }
 
     /// Anchor positions ((xp, yp), (xd, yd)) in m for one θ.
     fn anchors(&self, theta_rad: f64) -> ([f64; 2], [f64; 2]) {
-        self.inner.anchors(theta_rad)
+        self.inner.cable().anchors(&ElbowAngle::new(theta_rad))
     }
 
     /// Simulate with per-step speed command, enable flag and arm angle/velocity. Returns a dict of
@@ -289,7 +290,7 @@ impl PyExosuitParams {
             st.cable_detached = cable_detached;
             (0..n)
                 .map(|k| {
-                    let inp = ExosuitInput { speed_ref_rad_per_s: w[k], enabled: en[k], theta_rad: q[k], theta_dot_rad_per_s: qd[k] };
+                    let inp = ExosuitInput { speed_ref_rad_per_s: w[k], enabled: en[k], angle: ElbowAngle::new(q[k]), theta_dot_rad_per_s: qd[k] };
                     let o = exosuit::step(&p, &mut st, &inp, dt_s);
                     (o, st.motor_angle_rad)
                 })

@@ -368,7 +368,7 @@ fn elbow_time_sessions(py: Python<'_>, specs: &Bound<'_, PyList>, threads: usize
 /// Rust Levenberg–Marquardt fit of E-Eq 2.6 (used inside the session); returns (a, b, c, rmse) or None.
 #[pyfunction]
 fn elbow_fit_fes_curve(pw_us: Vec<f64>, tau_nm: Vec<f64>) -> Option<(f64, f64, f64, f64)> {
-    aanlab_core::elbow::session::fit_fes_curve(&pw_us, &tau_nm)
+    aanlab_core::elbow::fes_charge::fit_fes_curve(&pw_us, &tau_nm)
 }
 
 #[allow(dead_code)]

@@ -76,7 +76,7 @@ class ElbowStudyConfig(ConfigModel):
     representative_subject: int = 6
     #: Tick decimation of the recorded sessions of the representative subject.
     record_every: PositiveInt = 5
-    #: Override of the study muscle's RV98 fatigue time constant T_fat, s (None: the core's value, calibrated to the thesis' FES-only fatigue; see ``study_muscle_spec`` in session.rs).
+    #: Override of the study muscle's RV98 fatigue time constant T_fat, s (None: the core's value, calibrated to the thesis' FES-only fatigue; see ``study_muscle_spec`` in the core's elbow/study.rs).
     muscle_fitness_t_fat_s: Optional[PositiveFloat] = None
     #: Override of the study muscle's RV98 recovery time constant T_rec, s (None: the core's 600 s, cited range; see study_muscle_spec).
     muscle_fitness_t_rec_s: Optional[PositiveFloat] = None
@@ -84,9 +84,9 @@ class ElbowStudyConfig(ConfigModel):
     muscle_fitness_activation_exponent: Optional[float] = Field(default=None, ge=1.0, le=4.0)
     #: Override of the fitness floor μmin of RV98, the least fraction of the rested force that fatigue leaves, in [0, 0.999] (None: the core's 0.2).
     muscle_fitness_min: Optional[float] = Field(default=None, ge=0.0, le=0.999)
-    #: Recruitment layers K of the fitness state, 1-8 (None: the core's 4; 1 is one fitness for the whole muscle). Only the motor units a PW recruits fatigue (``Ding2007Spec::fitness_layers``); what K = 1 does to the fatigue onsets and indexes is measured in ``study_muscle_spec`` (session.rs) and the report.
+    #: Recruitment layers K of the fitness state, 1-8 (None: the core's 4; 1 is one fitness for the whole muscle). Only the motor units a PW recruits fatigue (``Ding2007Spec::fitness_layers``); what K = 1 does to the fatigue onsets and indexes is measured in docs/elbow-study-preset.md and the report.
     muscle_fitness_layers: Optional[int] = Field(default=None, ge=1, le=8)
-    #: Override of the train-to-train scatter of the FES torque (a coefficient of variation in [0, 0.5]; None: the core's study value 0, none; see ``STUDY_FES_TRAIN_CV`` in session.rs for what 0.04 and 0.08 do).
+    #: Override of the train-to-train scatter of the FES torque (a coefficient of variation in [0, 0.5]; None: the core's study value 0, none; see ``STUDY_FES_TRAIN_CV`` in elbow/study.rs and docs/elbow-study-preset.md for what 0.04 and 0.08 do).
     fes_train_cv: Optional[float] = Field(default=None, ge=0.0, le=0.5)
 
     @field_validator("subjects")

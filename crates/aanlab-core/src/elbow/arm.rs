@@ -60,6 +60,82 @@ pub const END_STOP_MAX_EXPONENT: f64 = 4.0;
 /// Default Hunt–Crossley damping β of the end stops, s/rad (*chosen*, see the module docs).
 pub const END_STOP_DAMPING_S_PER_RAD: f64 = 1.1;
 
+/// An elbow angle with its sine and cosine, evaluated once: the kinematics of one tick, which
+/// every model of the same joint reads (the arm's gravity torque, the cable path of the exosuit,
+/// the biceps moment arm, the Dynamic Arm Module of the records).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ElbowAngle {
+    /// θ, rad.
+    pub theta_rad: f64,
+    /// sin θ.
+    pub sin: f64,
+    /// cos θ.
+    pub cos: f64,
+}
+
+impl ElbowAngle {
+    /// θ with its sine and cosine (`crate::math::sincos`; NaN for a non-finite θ).
+    #[inline]
+    pub fn new(theta_rad: f64) -> Self {
+        let (sin, cos) = crate::math::sincos(theta_rad);
+        Self { theta_rad, sin, cos }
+    }
+}
+
+/// The rigid forearm + hand segment as the Dynamic Arm Module sees it (E-Eq 2.2): mass, centre of
+/// mass, inertia about the elbow and gravity. One definition shared by the plant ([`ArmSpec`]),
+/// the controller and the calibration sweep, which take it from the subject's arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmSegment {
+    /// m: combined forearm + hand mass, kg.
+    pub mass_kg: f64,
+    /// lc: distance of the forearm + hand CoM from the elbow axis, m.
+    pub lc_m: f64,
+    /// I: moment of inertia of forearm + hand about the elbow axis, kg·m².
+    pub inertia_kg_m2: f64,
+    /// g: gravitational acceleration, m/s².
+    pub gravity_m_per_s2: f64,
+}
+
+impl Default for ArmSegment {
+    /// Subject 6 of E-Table 3.1 (85 kg, 1.83 m) by Winter 2009 Table 4.1 (see
+    /// [`ArmSpec::from_anthropometry`]): m = 1.87 kg, l_c = 0.182 m, I = 0.0913 kg·m², standard g.
+    fn default() -> Self {
+        ArmSpec::from_anthropometry(85.0, 1.83).segment
+    }
+}
+
+impl ArmSegment {
+    /// Winter 2009 Table 4.1 "forearm and hand" from body mass (kg) and height (m).
+    pub fn from_anthropometry(body_mass_kg: f64, height_m: f64) -> Self {
+        let m = WINTER_FOREARM_HAND_MASS_FRACTION * body_mass_kg;
+        let l = WINTER_FOREARM_LENGTH_FRACTION * height_m;
+        let rg = WINTER_FOREARM_HAND_RG_PROXIMAL_FRACTION * l;
+        Self { mass_kg: m, lc_m: WINTER_FOREARM_HAND_COM_FRACTION * l, inertia_kg_m2: m * rg * rg, gravity_m_per_s2: G_M_PER_S2 }
+    }
+
+    /// Check the fields (`prefix` names the owner in the error, e.g. `"arm."`).
+    pub fn validate(&self, names: [&'static str; 4]) -> Result<(), ParamError> {
+        positive(names[0], self.mass_kg, "> 0 kg")?;
+        positive(names[1], self.lc_m, "> 0 m")?;
+        positive(names[2], self.inertia_kg_m2, "> 0 kg m^2")?;
+        non_negative(names[3], self.gravity_m_per_s2, ">= 0 m/s^2")
+    }
+
+    /// Gravity torque term of E-Eq 2.2: `m g lc sin θ`, N·m (the torque that holds the arm at θ).
+    #[inline]
+    pub fn gravity_torque_nm(&self, angle: &ElbowAngle) -> f64 {
+        self.mass_kg * self.gravity_m_per_s2 * self.lc_m * angle.sin
+    }
+
+    /// Dynamic Arm Module, E-Eq 2.2: `τ_ref^tot = I θ̈ + m g lc sin θ`, N·m (passive joint ignored,
+    /// as in the thesis).
+    #[inline]
+    pub fn inverse_dynamics_nm(&self, angle: &ElbowAngle, theta_ddot_rad_per_s2: f64) -> f64 {
+        self.inertia_kg_m2 * theta_ddot_rad_per_s2 + self.gravity_torque_nm(angle)
+    }
+}
+
 /// Integration scheme of [`step`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Integrator {
@@ -73,16 +149,10 @@ pub enum Integrator {
 /// Arm parameters in SI, plain data. Validate with [`ArmParams::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmSpec {
-    /// m: combined forearm + hand mass, kg.
-    pub mass_kg: f64,
-    /// lc: distance of the forearm + hand CoM from the elbow axis, m.
-    pub lc_m: f64,
-    /// I: moment of inertia of forearm + hand about the elbow axis, kg·m².
-    pub inertia_kg_m2: f64,
+    /// Mass, centre of mass, inertia and gravity of the segment (E-Eq 2.2).
+    pub segment: ArmSegment,
     /// Forearm length (elbow to ulnar styloid), m (used for the distal cable anchor default and plots).
     pub forearm_length_m: f64,
-    /// g: gravitational acceleration, m/s².
-    pub gravity_m_per_s2: f64,
     /// b: passive viscous damping of the elbow, N·m·s/rad (*chosen* 0.2).
     pub damping_nm_s_per_rad: f64,
     /// θ_min: lower end of the range of motion (full extension), rad (0).
@@ -105,15 +175,9 @@ pub struct ArmSpec {
 impl ArmSpec {
     /// Segment from body mass (kg) and height (m), Winter 2009 Table 4.1 "forearm and hand".
     pub fn from_anthropometry(body_mass_kg: f64, height_m: f64) -> Self {
-        let m = WINTER_FOREARM_HAND_MASS_FRACTION * body_mass_kg;
-        let l = WINTER_FOREARM_LENGTH_FRACTION * height_m;
-        let rg = WINTER_FOREARM_HAND_RG_PROXIMAL_FRACTION * l;
         Self {
-            mass_kg: m,
-            lc_m: WINTER_FOREARM_HAND_COM_FRACTION * l,
-            inertia_kg_m2: m * rg * rg,
-            forearm_length_m: l,
-            gravity_m_per_s2: G_M_PER_S2,
+            segment: ArmSegment::from_anthropometry(body_mass_kg, height_m),
+            forearm_length_m: WINTER_FOREARM_LENGTH_FRACTION * height_m,
             damping_nm_s_per_rad: 0.2,
             theta_min_rad: 0.0,
             theta_max_rad: 145.0_f64.to_radians(),
@@ -133,27 +197,24 @@ pub struct ArmParams {
     /// e^{−(θ_max − θ_min)/w}: with it the two end-stop exponentials need one `exp` (see
     /// [`ArmParams::end_stop_torque`]).
     exp_span: f64,
-    /// 1/w of the end stops, m g lc and 1/I (divisions taken out of the per-tick dynamics).
+    /// 1/w of the end stops and 1/I (STEP-B: to be replaced by divisions).
     inv_width: f64,
-    mgl: f64,
     inv_inertia: f64,
 }
 
 impl ArmParams {
     /// Validate `spec`; the error names the first offending field, its value and the allowed range.
     pub fn new(spec: ArmSpec) -> Result<Self, ParamError> {
-        positive("arm.mass_kg", spec.mass_kg, "> 0 kg")?;
-        positive("arm.lc_m", spec.lc_m, "> 0 m")?;
-        positive("arm.inertia_kg_m2", spec.inertia_kg_m2, "> 0 kg m^2")?;
-        if spec.inertia_kg_m2 < spec.mass_kg * spec.lc_m * spec.lc_m * (1.0 - 1e-12) {
+        let seg = &spec.segment;
+        seg.validate(["arm.mass_kg", "arm.lc_m", "arm.inertia_kg_m2", "arm.gravity_m_per_s2"])?;
+        if seg.inertia_kg_m2 < seg.mass_kg * seg.lc_m * seg.lc_m * (1.0 - 1e-12) {
             return Err(ParamError {
                 field: "arm.inertia_kg_m2",
-                value: spec.inertia_kg_m2,
+                value: seg.inertia_kg_m2,
                 allowed: ">= mass_kg * lc_m^2 (parallel-axis theorem)",
             });
         }
         positive("arm.forearm_length_m", spec.forearm_length_m, "> 0 m")?;
-        non_negative("arm.gravity_m_per_s2", spec.gravity_m_per_s2, ">= 0 m/s^2")?;
         non_negative("arm.damping_nm_s_per_rad", spec.damping_nm_s_per_rad, ">= 0 N m s/rad")?;
         in_range("arm.theta_min_rad", spec.theta_min_rad, -0.5, 1.0, "in [-0.5, 1.0] rad")?;
         in_range("arm.theta_max_rad", spec.theta_max_rad, spec.theta_min_rad + 0.1, 3.0, "in [theta_min_rad + 0.1, 3.0] rad")?;
@@ -163,9 +224,8 @@ impl ArmParams {
         in_range("arm.substeps", spec.substeps as f64, 1.0, 1000.0, "an integer in [1, 1000]")?;
         let exp_span = crate::math::exp(-(spec.theta_max_rad - spec.theta_min_rad) / spec.end_stop_width_rad);
         let inv_width = 1.0 / spec.end_stop_width_rad;
-        let mgl = spec.mass_kg * spec.gravity_m_per_s2 * spec.lc_m;
-        let inv_inertia = 1.0 / spec.inertia_kg_m2;
-        Ok(Self { spec, exp_span, inv_width, mgl, inv_inertia })
+        let inv_inertia = 1.0 / spec.segment.inertia_kg_m2;
+        Ok(Self { spec, exp_span, inv_width, inv_inertia })
     }
 
     /// Validated segment from anthropometry (Winter 2009 Table 4.1), all other defaults.
@@ -180,15 +240,19 @@ impl ArmParams {
         &self.spec
     }
 
-    /// Gravity torque magnitude term of E-Eq 2.2: `m g lc sin θ`, N·m (the torque needed to hold θ).
-    pub fn gravity_torque(&self, theta_rad: f64) -> f64 {
-        let s = &self.spec;
-        s.mass_kg * s.gravity_m_per_s2 * s.lc_m * crate::math::sin(theta_rad)
+    /// The segment (m, l_c, I, g) of E-Eq 2.2.
+    pub fn segment(&self) -> &ArmSegment {
+        &self.spec.segment
     }
 
-    /// Inverse dynamics, E-Eq 2.2: `τ_ref^tot = I θ̈ + m g lc sin θ`, N·m (passive joint ignored, as in the thesis).
+    /// Gravity torque term of E-Eq 2.2 at angle θ: [`ArmSegment::gravity_torque_nm`], N·m.
+    pub fn gravity_torque(&self, theta_rad: f64) -> f64 {
+        self.spec.segment.gravity_torque_nm(&ElbowAngle::new(theta_rad))
+    }
+
+    /// Inverse dynamics, E-Eq 2.2 at angle θ: [`ArmSegment::inverse_dynamics_nm`], N·m.
     pub fn inverse_dynamics(&self, theta_rad: f64, theta_ddot_rad_per_s2: f64) -> f64 {
-        self.spec.inertia_kg_m2 * theta_ddot_rad_per_s2 + self.gravity_torque(theta_rad)
+        self.spec.segment.inverse_dynamics_nm(&ElbowAngle::new(theta_rad), theta_ddot_rad_per_s2)
     }
 
     /// Range-of-motion end-stop torque, N·m (positive below θ_min, negative above θ_max).
@@ -212,28 +276,11 @@ impl ArmParams {
     /// End-stop torque with Hunt–Crossley damping (see the module docs): each stop's elastic term
     /// times max(0, 1 + β·(rate of penetration)), N·m. Equals [`Self::end_stop_torque`] at θ̇ = 0
     /// or β = 0 (the factors are then exactly 1).
-    #[inline(always)] // once per tick in the loops (LLVM left it out of line with its fast paths)
+    #[inline]
     pub fn end_stop_torque_damped(&self, theta_rad: f64, theta_dot_rad_per_s: f64) -> f64 {
         let s = &self.spec;
-        let lo = (s.theta_min_rad - theta_rad) * self.inv_width;
-        let hi = (theta_rad - s.theta_max_rad) * self.inv_width;
         // penetration rates: −θ̇ into the lower stop, +θ̇ into the upper one
         let bv = s.end_stop_damping_s_per_rad * theta_dot_rad_per_s;
-        // Fast paths of `T (e_lo f_lo − e_hi f_hi)` (the general form below), bit for bit: the
-        // farther stop usually contributes an exact +0 (exponent < −40), and then only the
-        // nearer one's factor is needed (x − (+0) = x; `0.0 − x` kept as written for the sign of
-        // zero); both far away: T (0 − 0) = +0. (Only an already infinite θ̇ differs: there the
-        // general form's 0·∞ gives NaN, the fast path a finite stop torque — θ̈ is ±∞ or NaN either way.)
-        if lo >= hi {
-            if hi < -40.0 {
-                if lo < -40.0 {
-                    return 0.0;
-                }
-                return s.end_stop_torque_nm * (bounded_exp(lo) * (1.0 - bv).max(0.0));
-            }
-        } else if lo < -40.0 {
-            return s.end_stop_torque_nm * (0.0 - bounded_exp(hi) * (1.0 + bv).max(0.0));
-        }
         let (e_lo, e_hi) = self.end_stop_exponentials(theta_rad);
         let f_lo = (1.0 - bv).max(0.0);
         let f_hi = (1.0 + bv).max(0.0);
@@ -243,7 +290,7 @@ impl ArmParams {
     /// (e^{x_lo}, e^{x_hi}) of the end stops (bounded continuation beyond the cap, 0 far away).
     /// One exponential per call: x_lo + x_hi = −(θ_max − θ_min)/w is constant, so where both
     /// matter the farther one is e^{−span/w} divided by the nearer one (equal up to rounding).
-    #[inline(always)] // once per tick in the loops, where LLVM left it out of line
+    #[inline]
     fn end_stop_exponentials(&self, theta_rad: f64) -> (f64, f64) {
         let s = &self.spec;
         let lo = (s.theta_min_rad - theta_rad) * self.inv_width;
@@ -260,36 +307,26 @@ impl ArmParams {
         if lo >= hi { (e_near, e_far) } else { (e_far, e_near) }
     }
 
-    /// Angular acceleration θ̈ (rad/s²) of E-Eq 2.9 under a total applied torque (N·m).
-    pub fn acceleration(&self, theta_rad: f64, theta_dot_rad_per_s: f64, applied_torque_nm: f64) -> f64 {
-        self.acceleration_sin(theta_rad, crate::math::sin(theta_rad), theta_dot_rad_per_s, applied_torque_nm)
-    }
-
-    /// [`Self::acceleration`] with `sin_theta = sin(theta_rad)` given.
+    /// Angular acceleration θ̈ (rad/s²) of E-Eq 2.9 under a total applied torque (N·m) at `angle`.
     #[inline]
-    pub fn acceleration_sin(&self, theta_rad: f64, sin_theta: f64, theta_dot_rad_per_s: f64, applied_torque_nm: f64) -> f64 {
-        let gravity = self.mgl * sin_theta;
-        (applied_torque_nm + self.passive_torque(theta_rad, theta_dot_rad_per_s) - gravity) * self.inv_inertia
-    }
-
-    /// [`Self::inverse_dynamics`] with `sin_theta = sin(theta_rad)` given.
-    #[inline]
-    pub fn inverse_dynamics_sin(&self, sin_theta: f64, theta_ddot_rad_per_s2: f64) -> f64 {
-        // `mgl` is m g l_c evaluated in this order: the same product as written out
-        self.spec.inertia_kg_m2 * theta_ddot_rad_per_s2 + self.mgl * sin_theta
+    pub fn acceleration(&self, angle: &ElbowAngle, theta_dot_rad_per_s: f64, applied_torque_nm: f64) -> f64 {
+        let gravity = self.spec.segment.gravity_torque_nm(angle);
+        (applied_torque_nm + self.passive_torque(angle.theta_rad, theta_dot_rad_per_s) - gravity) * self.inv_inertia
     }
 
     /// Mechanical energy `½ I θ̇² + m g lc (1 − cos θ)`, J (zero hanging at rest; end-stops excluded).
     pub fn energy(&self, state: &ArmState) -> f64 {
         let s = &self.spec;
-        0.5 * s.inertia_kg_m2 * state.theta_dot_rad_per_s * state.theta_dot_rad_per_s
-            + s.mass_kg * s.gravity_m_per_s2 * s.lc_m * (1.0 - crate::math::cos(state.theta_rad))
+        let g = &s.segment;
+        0.5 * g.inertia_kg_m2 * state.theta_dot_rad_per_s * state.theta_dot_rad_per_s
+            + g.mass_kg * g.gravity_m_per_s2 * g.lc_m * (1.0 - crate::math::cos(state.theta_rad))
     }
 
     /// Small-angle pendulum period `2π sqrt(I / (m g lc))`, s (undamped, no end-stops).
     pub fn small_angle_period_s(&self) -> f64 {
         let s = &self.spec;
-        core::f64::consts::TAU * crate::math::sqrt(s.inertia_kg_m2 / (s.mass_kg * s.gravity_m_per_s2 * s.lc_m))
+        let g = &s.segment;
+        core::f64::consts::TAU * crate::math::sqrt(g.inertia_kg_m2 / (g.mass_kg * g.gravity_m_per_s2 * g.lc_m))
     }
 }
 
@@ -339,6 +376,7 @@ pub struct ArmInput {
 
 impl ArmInput {
     /// Sum of all applied torques, N·m.
+    #[inline]
     pub fn total(&self) -> f64 {
         self.fes_torque_nm + self.exo_torque_nm + self.voluntary_torque_nm + self.external_torque_nm
     }
@@ -346,37 +384,28 @@ impl ArmInput {
 
 /// Advance the arm by `dt_s` under `input` (zero-order hold). Allocation-free. Non-finite input
 /// torques are treated as 0 so the plant state stays finite (the supervisor deals with the fault).
-pub fn step(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s: f64) {
-    step_sin(params, state, input, dt_s, crate::math::sin(state.theta_rad));
-}
-
-/// [`step`] with sin θ of the current angle supplied by the caller (a loop that already has it
-/// for other models of the same joint saves the evaluation). `sin_theta` must be `sin(state.theta_rad)`.
-#[inline(always)] // the loops' hot path: one call per tick
-pub fn step_sin(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s: f64, sin_theta: f64) {
+/// `angle` is the kinematics of the state's angle, `ElbowAngle::new(state.theta_rad)` (a loop
+/// computes it once per tick for every model of the joint; see [`ElbowAngle`]).
+#[inline]
+pub fn step(params: &ArmParams, state: &mut ArmState, angle: &ElbowAngle, input: &ArmInput, dt_s: f64) {
+    debug_assert!(angle.theta_rad.to_bits() == state.theta_rad.to_bits() || angle.theta_rad.is_nan());
     let total = input.total();
     let tau = if total.is_finite() { total } else { 0.0 };
     let n = params.spec.substeps.max(1);
     let h = dt_s / n as f64;
-    let a0 = params.acceleration_sin(state.theta_rad, sin_theta, state.theta_dot_rad_per_s, tau);
+    let a0 = params.acceleration(angle, state.theta_dot_rad_per_s, tau);
     state.theta_ddot_rad_per_s2 = a0;
-    if n == 1 && params.spec.integrator == Integrator::SemiImplicitEuler {
-        // the default: one semi-implicit Euler step (the loop below with n = 1, without its set-up)
-        state.theta_dot_rad_per_s += dt_s * a0;
-        state.theta_rad += dt_s * state.theta_dot_rad_per_s;
-        return;
-    }
+    let f = |q: f64, w: f64| params.acceleration(&ElbowAngle::new(q), w, tau);
     for i in 0..n {
         match params.spec.integrator {
             Integrator::SemiImplicitEuler => {
-                let a = if i == 0 { a0 } else { params.acceleration(state.theta_rad, state.theta_dot_rad_per_s, tau) };
+                let a = if i == 0 { a0 } else { f(state.theta_rad, state.theta_dot_rad_per_s) };
                 state.theta_dot_rad_per_s += h * a;
                 state.theta_rad += h * state.theta_dot_rad_per_s;
             }
             Integrator::Rk4 => {
                 let (q, w) = (state.theta_rad, state.theta_dot_rad_per_s);
-                let f = |q: f64, w: f64| params.acceleration(q, w, tau);
-                let (k1q, k1w) = (w, f(q, w));
+                let (k1q, k1w) = (w, if i == 0 { a0 } else { f(q, w) });
                 let (k2q, k2w) = (w + 0.5 * h * k1w, f(q + 0.5 * h * k1q, w + 0.5 * h * k1w));
                 let (k3q, k3w) = (w + 0.5 * h * k2w, f(q + 0.5 * h * k2q, w + 0.5 * h * k2w));
                 let (k4q, k4w) = (w + h * k3w, f(q + h * k3q, w + h * k3w));
@@ -391,6 +420,12 @@ pub fn step_sin(params: &ArmParams, state: &mut ArmState, input: &ArmInput, dt_s
 mod tests {
     use super::*;
 
+    /// One step from the state's own angle.
+    fn step_here(p: &ArmParams, st: &mut ArmState, input: &ArmInput, dt_s: f64) {
+        let angle = ElbowAngle::new(st.theta_rad);
+        step(p, st, &angle, input, dt_s);
+    }
+
     fn no_loss(integrator: Integrator) -> ArmParams {
         let mut s = ArmSpec::from_anthropometry(85.0, 1.83);
         s.damping_nm_s_per_rad = 0.0;
@@ -403,17 +438,18 @@ mod tests {
     fn winter_values_and_validation() {
         let p = ArmParams::from_anthropometry(85.0, 1.83).unwrap();
         let s = p.spec();
-        assert!((s.mass_kg - 1.87).abs() < 1e-12);
-        assert!((s.lc_m - 0.682 * 0.146 * 1.83).abs() < 1e-12);
+        let g = p.segment();
+        assert!((g.mass_kg - 1.87).abs() < 1e-12);
+        assert!((g.lc_m - 0.682 * 0.146 * 1.83).abs() < 1e-12);
         // gravity torque equals m g lc sin θ at a few angles
         for th in [0.0, 0.3, 1.0, core::f64::consts::FRAC_PI_2, 2.4] {
-            let want = 1.87 * G_M_PER_S2 * s.lc_m * crate::math::sin(th);
+            let want = 1.87 * G_M_PER_S2 * g.lc_m * crate::math::sin(th);
             assert!((p.gravity_torque(th) - want).abs() < 1e-12);
         }
         let e = ArmParams::from_anthropometry(-70.0, 1.8).unwrap_err();
         assert_eq!(e.field, "subject.body_mass_kg");
         let mut bad = *s;
-        bad.inertia_kg_m2 = 0.5 * s.mass_kg * s.lc_m * s.lc_m;
+        bad.segment.inertia_kg_m2 = 0.5 * g.mass_kg * g.lc_m * g.lc_m;
         assert_eq!(ArmParams::new(bad).unwrap_err().field, "arm.inertia_kg_m2");
     }
 
@@ -425,7 +461,7 @@ mod tests {
             let e0 = p.energy(&st);
             let mut worst: f64 = 0.0;
             for _ in 0..20_000 {
-                step(&p, &mut st, &ArmInput::default(), 1e-3);
+                step_here(&p, &mut st, &ArmInput::default(), 1e-3);
                 worst = worst.max((p.energy(&st) - e0).abs() / e0);
             }
             // symplectic Euler: bounded O(h) oscillation, no drift; RK4: tiny drift
@@ -441,7 +477,7 @@ mod tests {
         let (mut t, mut prev, mut crossings) = (0.0, st.theta_dot_rad_per_s, [0.0f64; 3]);
         let mut k = 0;
         while k < 3 {
-            step(&p, &mut st, &ArmInput::default(), dt);
+            step_here(&p, &mut st, &ArmInput::default(), dt);
             t += dt;
             // upward zero crossings of the velocity (at the turning point θ = min)
             if prev < 0.0 && st.theta_dot_rad_per_s >= 0.0 {
@@ -463,14 +499,14 @@ mod tests {
         // pulling (the factor is clamped at 0), and both equal the elastic torque at rest.
         let run = |beta: f64| {
             let mut sp = ArmSpec::from_anthropometry(85.0, 1.83);
-            sp.gravity_m_per_s2 = 0.0;
+            sp.segment.gravity_m_per_s2 = 0.0;
             sp.damping_nm_s_per_rad = 0.0;
             sp.end_stop_damping_s_per_rad = beta;
             sp.integrator = Integrator::Rk4;
             let p = ArmParams::new(sp).unwrap();
             let mut st = ArmState { theta_rad: 0.3, theta_dot_rad_per_s: -1.0, theta_ddot_rad_per_s2: 0.0 };
             for _ in 0..20000 {
-                step(&p, &mut st, &ArmInput::default(), 1e-4);
+                step_here(&p, &mut st, &ArmInput::default(), 1e-4);
             }
             assert_eq!(p.end_stop_torque_damped(-0.05, 0.0), p.end_stop_torque(-0.05));
             assert!(p.end_stop_torque_damped(-0.05, 5.0) >= 0.0);
@@ -503,17 +539,17 @@ mod tests {
         // strong extension torque: the arm must stop near 0 and stay finite
         let inp = ArmInput { external_torque_nm: -5.0, ..Default::default() };
         for _ in 0..5000 {
-            step(&p, &mut st, &inp, 1e-3);
+            step_here(&p, &mut st, &inp, 1e-3);
         }
         assert!(st.theta_rad > -0.3 && st.theta_rad < 0.0, "theta {}", st.theta_rad);
         let inp = ArmInput { external_torque_nm: 8.0, ..Default::default() };
         for _ in 0..5000 {
-            step(&p, &mut st, &inp, 1e-3);
+            step_here(&p, &mut st, &inp, 1e-3);
         }
         let hi = p.spec().theta_max_rad;
         assert!(st.theta_rad > hi && st.theta_rad < hi + 0.3, "theta {}", st.theta_rad);
         // NaN torque is ignored, not propagated
-        step(&p, &mut st, &ArmInput { fes_torque_nm: f64::NAN, ..Default::default() }, 1e-3);
+        step_here(&p, &mut st, &ArmInput { fes_torque_nm: f64::NAN, ..Default::default() }, 1e-3);
         assert!(st.theta_rad.is_finite());
     }
 }

@@ -65,6 +65,8 @@
 //! by Ziegler–Nichols without reporting values), the anchor geometry of P(θ), safety limits.
 // `!(x > 0.0)` is deliberately true for NaN: non-finite inputs take the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+use crate::elbow::arm::{ArmSegment, ElbowAngle};
+use crate::elbow::exosuit::{CableGeometry, CablePath};
 use crate::elbow::fes_charge::{clamp_pw_us, FesCurve, PW_LIMIT_US};
 use crate::elbow::intention::{IntentionDetector, IntentionParams};
 use crate::error::{in_range, non_negative, positive, ParamError};
@@ -354,24 +356,12 @@ pub struct ElbowControllerParams {
     pub dt_s: f64,
     /// Stimulation frequency (Hz).
     pub stim_frequency_hz: f64,
-    // --- Dynamic Arm Module (E-Eq 2.2) ---
-    /// Combined forearm + hand mass m (kg).
-    pub arm_mass_kg: f64,
-    /// Elbow to forearm+hand centre of mass l_c (m).
-    pub arm_lc_m: f64,
-    /// Moment of inertia of forearm+hand about the elbow I (kg·m²).
-    pub arm_inertia_kgm2: f64,
-    /// Gravitational acceleration g (m/s²).
-    pub g_m_s2: f64,
-    // --- Interaction torque (E-Eq 2.4): anchor geometry of P(θ) ---
-    /// Proximal anchor: distance from the elbow along the upper arm (m).
-    pub anchor_prox_along_m: f64,
-    /// Proximal anchor: anterior offset from the upper-arm axis (m).
-    pub anchor_prox_offset_m: f64,
-    /// Distal anchor: distance from the elbow along the forearm (m).
-    pub anchor_dist_along_m: f64,
-    /// Distal anchor: anterior offset from the forearm axis (m).
-    pub anchor_dist_offset_m: f64,
+    /// Dynamic Arm Module (E-Eq 2.2): the wearer's forearm + hand (m, l_c, I, g); a session takes
+    /// the subject's ([`crate::elbow::arm::ArmParams::segment`]).
+    pub arm: ArmSegment,
+    /// Interaction torque (E-Eq 2.4): the suit's cable anchors and pulley, for P(θ), L(θ) and the
+    /// reeled-in cable; a session takes the exosuit's ([`crate::elbow::exosuit::ExosuitParams::cable`]).
+    pub cable: CableGeometry,
     // --- PID admittance (E-Eq 2.5) and motor limits ---
     /// K_p: (rad/s) per N·m.
     pub kp_rad_s_per_nm: f64,
@@ -471,8 +461,6 @@ pub struct ElbowControllerParams {
     pub tension_limit_n: f64,
     /// Time constant of the low-pass filter on the load cell for the slack check (s).
     pub load_cell_filter_tau_s: f64,
-    /// Pulley radius (m): converts the commanded motor velocity into reeled-in cable.
-    pub pulley_radius_m: f64,
     /// Slack fault needs the commanded reel-in to exceed the cable the arm's motion took up since
     /// the slack began by this much (m): an attached cable cannot stay slack after that.
     pub slack_excess_m: f64,
@@ -490,13 +478,10 @@ pub struct ElbowControllerParams {
 
 impl Default for ElbowControllerParams {
     /// Defaults. From the thesis: 40 Hz, GainFES(0) = 0.8, 0.2 floor, 2 s window, 1.2/1.7,
-    /// 60°/90°, 3 s flexion, 1 s wait. Arm: Winter (2009) Table 4.1 forearm+hand (0.022·M,
-    /// COM at 0.682 of the forearm length 0.146·H, radius of gyration about the elbow 0.827·L)
-    /// for subject 6 of E-Table 3.1 (85 kg, 1.83 m): m = 1.87 kg, l_c = 0.182 m,
-    /// I = 0.0913 kg·m². Motor: AK60-6 class peak torque 9 N·m (datasheet class value).
+    /// 60°/90°, 3 s flexion, 1 s wait. Arm: [`ArmSegment::default`] (Winter 2009 for subject 6
+    /// of E-Table 3.1). Cable: [`CableGeometry::default`], the suit's. Motor: AK60-6 class peak
+    /// torque 9 N·m (datasheet class value).
     /// Chosen (the thesis gives no value):
-    /// - anchors 0.15 m / 0.12 m from the elbow, 0.04 m anterior — the same geometry as the
-    ///   plant's `elbow::exosuit::ExosuitSpec` defaults, so the device's P(θ) matches the suit;
     /// - admittance K_p = 2 (rad/s)/N·m, K_i = 10 (rad/s²)/N·m, K_d = 0.01 s: with the plant's
     ///   1e4 N/m cable, P ≈ 5 cm and the 35 mm pulley, dτ/dφ ≈ 8.8 N·m/rad, so the torque loop
     ///   crosses over at ≈ 18 rad/s, below the 60 rad/s velocity loop and the 100 rad/s K_d pole
@@ -539,14 +524,8 @@ impl Default for ElbowControllerParams {
         Self {
             dt_s: 0.001,
             stim_frequency_hz: 40.0,
-            arm_mass_kg: 1.87,
-            arm_lc_m: 0.182,
-            arm_inertia_kgm2: 0.0913,
-            g_m_s2: 9.81,
-            anchor_prox_along_m: 0.15,
-            anchor_prox_offset_m: 0.04,
-            anchor_dist_along_m: 0.12,
-            anchor_dist_offset_m: 0.04,
+            arm: ArmSegment::default(),
+            cable: CableGeometry::default(),
             kp_rad_s_per_nm: 2.0,
             ki_rad_s2_per_nm: 10.0,
             kd_s: 0.01,
@@ -588,7 +567,6 @@ impl Default for ElbowControllerParams {
             slack_force_n: 0.5,
             load_cell_filter_tau_s: 0.05,
             tension_limit_n: 120.0,
-            pulley_radius_m: 0.0175,
             slack_excess_m: 0.02,
             slack_duration_s: 2.0,
             slack_min_ref_nm: 0.2,
@@ -605,17 +583,11 @@ impl ElbowControllerParams {
         let p = &self;
         in_range("elbow_controller.dt_s", p.dt_s, 1e-6, 0.1, "1e-6 … 0.1 s")?;
         positive("elbow_controller.stim_frequency_hz", p.stim_frequency_hz, "> 0 Hz")?;
-        positive("elbow_controller.arm_mass_kg", p.arm_mass_kg, "> 0 kg")?;
-        positive("elbow_controller.arm_lc_m", p.arm_lc_m, "> 0 m")?;
-        positive("elbow_controller.arm_inertia_kgm2", p.arm_inertia_kgm2, "> 0 kg·m²")?;
-        positive("elbow_controller.g_m_s2", p.g_m_s2, "> 0 m/s²")?;
-        positive("elbow_controller.anchor_prox_along_m", p.anchor_prox_along_m, "> 0 m")?;
-        non_negative("elbow_controller.anchor_prox_offset_m", p.anchor_prox_offset_m, ">= 0 m")?;
-        positive("elbow_controller.anchor_dist_along_m", p.anchor_dist_along_m, "> 0 m")?;
-        non_negative("elbow_controller.anchor_dist_offset_m", p.anchor_dist_offset_m, ">= 0 m")?;
-        if p.anchor_prox_offset_m + p.anchor_dist_offset_m <= 0.0 {
-            return Err(ParamError { field: "elbow_controller.anchor_dist_offset_m", value: p.anchor_dist_offset_m, allowed: "> 0 m when the proximal offset is 0" });
-        }
+        p.arm.validate(["elbow_controller.arm_mass_kg", "elbow_controller.arm_lc_m", "elbow_controller.arm_inertia_kgm2",
+                        "elbow_controller.g_m_s2"])?;
+        p.cable.validate(["elbow_controller.anchor_prox_along_m", "elbow_controller.anchor_prox_offset_m",
+                          "elbow_controller.anchor_dist_along_m", "elbow_controller.anchor_dist_offset_m",
+                          "elbow_controller.pulley_radius_m"])?;
         non_negative("elbow_controller.kp_rad_s_per_nm", p.kp_rad_s_per_nm, ">= 0 (rad/s)/N·m")?;
         non_negative("elbow_controller.ki_rad_s2_per_nm", p.ki_rad_s2_per_nm, ">= 0 (rad/s²)/N·m")?;
         non_negative("elbow_controller.kd_s", p.kd_s, ">= 0 s")?;
@@ -653,7 +625,6 @@ impl ElbowControllerParams {
         non_negative("elbow_controller.slack_force_n", p.slack_force_n, ">= 0 N")?;
         non_negative("elbow_controller.load_cell_filter_tau_s", p.load_cell_filter_tau_s, ">= 0 s")?;
         in_range("elbow_controller.tension_limit_n", p.tension_limit_n, p.slack_force_n, p.load_cell_max_n, "slack_force_n … load_cell_max_n")?;
-        positive("elbow_controller.pulley_radius_m", p.pulley_radius_m, "> 0 m")?;
         non_negative("elbow_controller.slack_excess_m", p.slack_excess_m, ">= 0 m")?;
         positive("elbow_controller.slack_duration_s", p.slack_duration_s, "> 0 s")?;
         non_negative("elbow_controller.slack_min_ref_nm", p.slack_min_ref_nm, ">= 0 N·m")?;
@@ -673,78 +644,12 @@ impl ElbowControllerParams {
             angle_high_rad: self.angle_high_rad,
         }
     }
-
-    /// Dynamic Arm Module, E-Eq 2.2: τ_ref^tot = I·θ̈ + m·g·l_c·sin θ (N·m).
-    #[inline]
-    pub fn arm_torque_nm(&self, theta_rad: f64, theta_ddot_rad_s2: f64) -> f64 {
-        self.arm_torque_sin_nm(crate::math::sin(theta_rad), theta_ddot_rad_s2)
-    }
-
-    /// [`Self::arm_torque_nm`] from sin θ.
-    #[inline]
-    fn arm_torque_sin_nm(&self, sin_theta: f64, theta_ddot_rad_s2: f64) -> f64 {
-        self.arm_inertia_kgm2 * theta_ddot_rad_s2 + self.arm_mass_kg * self.g_m_s2 * self.arm_lc_m * sin_theta
-    }
-
-    /// (L(θ), P(θ)) from (sin θ, cos θ): one evaluation of the anchor geometry of
-    /// [`Self::moment_arm_m`] and [`Self::cable_length_m`].
-    #[inline]
-    fn geometry_sc(&self, s: f64, c: f64) -> (f64, f64) {
-        let (rp, hp, rd, hd) = (self.anchor_prox_along_m, self.anchor_prox_offset_m, self.anchor_dist_along_m, self.anchor_dist_offset_m);
-        let bx = rd * s + hd * c;
-        let by = -rd * c + hd * s;
-        let (dx, dy) = (hp - bx, rp - by);
-        let l = crate::math::sqrt(dx * dx + dy * dy);
-        if l <= 1e-9 {
-            return (l, 0.0);
-        }
-        let dbx = rd * c - hd * s;
-        let dby = rd * s + hd * c;
-        (l, (dx * dbx + dy * dby) / l)
-    }
-
-    /// Moment arm P(θ) of the cable about the elbow (m), E-Eq 2.4, from the anchor geometry:
-    /// proximal anchor A = (h_p, r_p) on the upper arm (elbow at the origin, upper arm along +y,
-    /// anterior +x), distal anchor B(θ) = r_d·(sin θ, −cos θ) + h_d·(cos θ, sin θ) on the forearm;
-    /// cable length L = |A − B|, P = −dL/dθ = (A − B)·dB/dθ / L (shortening per radian of flexion).
-    #[inline]
-    pub fn moment_arm_m(&self, theta_rad: f64) -> f64 {
-        let (s, c) = (crate::math::sin(theta_rad), crate::math::cos(theta_rad));
-        let (rp, hp, rd, hd) = (self.anchor_prox_along_m, self.anchor_prox_offset_m, self.anchor_dist_along_m, self.anchor_dist_offset_m);
-        let bx = rd * s + hd * c;
-        let by = -rd * c + hd * s;
-        let (dx, dy) = (hp - bx, rp - by);
-        let l = crate::math::sqrt(dx * dx + dy * dy);
-        if l <= 1e-9 {
-            return 0.0;
-        }
-        let dbx = rd * c - hd * s;
-        let dby = rd * s + hd * c;
-        (dx * dbx + dy * dby) / l
-    }
-
-    /// Cable length between the anchors L(θ) (m) — the geometry behind [`Self::moment_arm_m`].
-    pub fn cable_length_m(&self, theta_rad: f64) -> f64 {
-        let (s, c) = (crate::math::sin(theta_rad), crate::math::cos(theta_rad));
-        let bx = self.anchor_dist_along_m * s + self.anchor_dist_offset_m * c;
-        let by = -self.anchor_dist_along_m * c + self.anchor_dist_offset_m * s;
-        let (dx, dy) = (self.anchor_prox_offset_m - bx, self.anchor_prox_along_m - by);
-        crate::math::sqrt(dx * dx + dy * dy)
-    }
 }
 
 /// Minimum-jerk trajectory of E-Eq 2.13 (Shadmehr & Wise): θ(t) = θ_i + (θ_f − θ_i)·(10τ³ − 15τ⁴ + 6τ⁵),
 /// τ = t/d clamped to [0, 1]. Returns (θ, θ̇, θ̈) in rad, rad/s, rad/s².
 #[inline]
 pub fn min_jerk(theta_i: f64, theta_f: f64, duration_s: f64, t_s: f64) -> (f64, f64, f64) {
-    let inv_d = 1.0 / duration_s;
-    min_jerk_pre(theta_i, theta_f, duration_s, inv_d, inv_d * inv_d, t_s)
-}
-
-/// [`min_jerk`] with 1/d and 1/d² (1/s, 1/s²) precomputed by the caller (the controller's step
-/// constants): no division per tick, the same bits.
-#[inline(always)]
-fn min_jerk_pre(theta_i: f64, theta_f: f64, duration_s: f64, inv_d: f64, inv_d2: f64, t_s: f64) -> (f64, f64, f64) {
     let d = theta_f - theta_i;
     if !(t_s > 0.0) {
         return (theta_i, 0.0, 0.0);
@@ -752,20 +657,14 @@ fn min_jerk_pre(theta_i: f64, theta_f: f64, duration_s: f64, inv_d: f64, inv_d2:
     if t_s >= duration_s {
         return (theta_f, 0.0, 0.0);
     }
+    let inv_d = 1.0 / duration_s; // STEP-B
     let x = t_s * inv_d;
     let x2 = x * x;
     let x3 = x2 * x;
     let s = x3 * (10.0 - 15.0 * x + 6.0 * x2);
     let sd = 30.0 * x2 * (1.0 - 2.0 * x + x2) * inv_d;
-    let sdd = 60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) * inv_d2;
+    let sdd = 60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) * (inv_d * inv_d);
     (theta_i + d * s, d * sd, d * sdd)
-}
-
-/// E-Eq 2.2 at θ̈ = 0 from m·g·l_c and sin θ (N·m): I·0 + m·g·l_c·sin θ. I is finite and positive
-/// (validated), so I·0 = +0 and the `0.0 +` keeps the full expression's bits (−0 becomes +0).
-#[inline(always)]
-fn gravity_torque(mgl: f64, sin_theta: f64) -> f64 {
-    0.0 + mgl * sin_theta
 }
 
 /// Minimum-jerk shape s(t) ∈ [0, 1] (the normalised E-Eq 2.13), used to ramp out FES in Extension.
@@ -859,8 +758,8 @@ pub struct ElbowControllerState {
     pub n_compensations: u32,
     // private-ish working state
     theta_start_rad: f64,
-    /// sin θ_ref of the repetition (the Compensation reference holds θ_ref).
-    sin_ref: f64,
+    /// θ_ref of the repetition with its sine (the Compensation reference holds θ_ref).
+    angle_ref: ElbowAngle,
     target_override_rad: Option<f64>,
     reached_t_s: f64,
     comp_measuring: bool,
@@ -903,144 +802,14 @@ pub struct ElbowController {
     condition: Condition,
     curve: FesCurve,
     state: ElbowControllerState,
-    /// Per-tick constants derived from `params` once (divisions taken out of the 1 kHz step).
-    k: StepConsts,
-}
-
-/// Constants of [`ElbowController::step`] derived from the parameters once, so the 1 kHz step
-/// neither divides nor rebuilds a product or a threshold of constants every tick. Every value is
-/// the exact expression the step used to evaluate inline (same operands, same order), so the
-/// results are bit for bit those of the inline form.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct StepConsts {
-    /// dt/(τ + dt) of the load-cell, θ̈ and admittance (K_d) first-order filters.
-    lc_alpha: f64,
-    acc_alpha: f64,
-    adm_alpha: f64,
-    /// 1/dt, 1/r_pulley.
-    inv_dt: f64,
-    inv_pulley: f64,
-    /// Anti-windup bound of the admittance integrator, ω_max/K_i (N·m·s), and its negative.
-    adm_integral_limit: f64,
-    adm_integral_min: f64,
-    /// −w_max (rad/s), the lower bound of the velocity command.
-    w_min: f64,
-    /// −`velocity_fault_rad_s` (rad/s), the extension side of the spasm bound.
-    neg_velocity_fault_rad_s: f64,
-    /// Gravity torque at θ_rest, the end of the Extension ramp (N·m; a sine per tick saved).
-    tau_rest_nm: f64,
-    /// m·g·l_c of the Dynamic Arm Module (N·m), evaluated as (m·g)·l_c like E-Eq 2.2 inline.
-    mgl: f64,
-    /// 1/d and 1/d² of the flexion minimum-jerk (1/s, 1/s²), 1/d of the Extension shape.
-    inv_flex_d: f64,
-    inv_flex_d2: f64,
-    inv_ext_d: f64,
-    /// Duration thresholds `duration − dt/2` (s): a timer that adds dt per tick reaches
-    /// `duration` within rounding, the half tick makes the comparison robust to it.
-    fast_lim_s: f64,
-    ack_lim_s: f64,
-    stuck_lim_s: f64,
-    slack_lim_s: f64,
-    flex_end_s: f64,
-    hold_lim_s: f64,
-    flex_wait_end_s: f64,
-    fatigue_timeout_lim_s: f64,
-    comp_timeout_lim_s: f64,
-    ext_done_s: f64,
-    ext_timeout_s: f64,
-    release_lim_s: f64,
-    /// θ_rest + tol (rad): Extension has arrived at rest below it.
-    rest_reach_rad: f64,
-    /// Samples of one fatigue window (≥ 2) and 1 / ((n − 1)·dt), the window's time span.
-    fat_window_n: u32,
-    inv_fat_span_s: f64,
-    /// PW ramp (µs) and exosuit ramp (N·m) of one Compensation tick.
-    pw_ramp_step_us: f64,
-    exo_ramp_step_nm: f64,
+    /// Gravity torque at θ_rest (E-Eq 2.2 at rest), N·m: where the Extension ramp ends.
+    rest_torque_nm: f64,
 }
 
 /// Samples of one fatigue window: `fatigue_window_s` in ticks, at least 2 (the window's mean
 /// velocity and acceleration need a time span).
 fn fat_window_n(p: &ElbowControllerParams) -> u32 {
     (crate::math::ceil(p.fatigue_window_s / p.dt_s - 1e-9) as u32).max(2)
-}
-
-impl StepConsts {
-    fn of(p: &ElbowControllerParams) -> Self {
-        let dt = p.dt_s;
-        let half = 0.5 * dt;
-        let inv_flex_d = 1.0 / p.flexion_duration_s;
-        let adm_integral_limit = if p.ki_rad_s2_per_nm > 0.0 { p.motor_velocity_max_rad_s / p.ki_rad_s2_per_nm } else { 0.0 };
-        Self {
-            lc_alpha: dt / (p.load_cell_filter_tau_s + dt),
-            acc_alpha: dt / (p.accel_filter_tau_s + dt),
-            adm_alpha: dt / (p.kd_s + dt),
-            inv_dt: 1.0 / dt,
-            inv_pulley: 1.0 / p.pulley_radius_m,
-            adm_integral_limit,
-            adm_integral_min: -adm_integral_limit,
-            w_min: -p.motor_velocity_max_rad_s,
-            neg_velocity_fault_rad_s: -p.velocity_fault_rad_s,
-            tau_rest_nm: p.arm_torque_nm(p.theta_rest_rad, 0.0),
-            mgl: p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m,
-            inv_flex_d,
-            inv_flex_d2: inv_flex_d * inv_flex_d,
-            inv_ext_d: 1.0 / p.extension_duration_s,
-            fast_lim_s: p.velocity_fault_duration_s - half,
-            ack_lim_s: p.ack_timeout_s - half,
-            stuck_lim_s: p.stuck_duration_s - half,
-            slack_lim_s: p.slack_duration_s - half,
-            flex_end_s: p.flexion_duration_s - half,
-            hold_lim_s: p.hold_s - half,
-            flex_wait_end_s: p.flexion_duration_s + p.flexion_wait_s - half,
-            fatigue_timeout_lim_s: p.fatigue_timeout_s - half,
-            comp_timeout_lim_s: p.compensation_timeout_s - half,
-            ext_done_s: p.extension_duration_s - half,
-            ext_timeout_s: p.extension_duration_s + p.extension_timeout_s - half,
-            release_lim_s: p.release_duration_s - half,
-            rest_reach_rad: p.theta_rest_rad + p.reach_tol_rad,
-            fat_window_n: fat_window_n(p),
-            inv_fat_span_s: 1.0 / ((fat_window_n(p) - 1) as f64 * dt),
-            pw_ramp_step_us: p.pw_ramp_us_per_s * dt,
-            exo_ramp_step_nm: p.exo_comp_ramp_nm_per_s * dt,
-        }
-    }
-}
-
-/// `x.clamp(lo, hi)` for bounds known to be ordered: the same result (NaN passes through, the
-/// bounds come back with their own sign of zero) without `f64::clamp`'s run-time `lo ≤ hi` assert.
-#[inline(always)]
-fn clamp_ordered(x: f64, lo: f64, hi: f64) -> f64 {
-    let x = if x < lo { lo } else { x };
-    if x > hi { hi } else { x }
-}
-
-/// What a simulation loop already computed for the measured angle, to spare the controller the
-/// work ([`ElbowController::step_into_hinted`]). Used only if `theta_rad` equals the observed
-/// angle bit for bit; the values must then be exactly what the controller would compute itself.
-#[derive(Debug, Clone, Copy)]
-pub struct AngleHint {
-    /// The angle the values belong to, rad.
-    pub theta_rad: f64,
-    /// sin θ, as `crate::math::sincos(θ).0`.
-    pub sin_theta: f64,
-    /// cos θ, as `crate::math::sincos(θ).1`.
-    pub cos_theta: f64,
-    /// (cable length L(θ) m, moment arm P(θ) m) of the controller's own anchor geometry
-    /// (E-Eq 2.4), if the caller has them (a plant with the same anchors); `None`: computed here.
-    pub cable_len_arm_m: Option<(f64, f64)>,
-}
-
-/// Trigonometry and anchor geometry of one step's measured angle, computed once at the top of the
-/// step (the supervisor, the estimator and the Break references all need them) and passed down.
-#[derive(Debug, Clone, Copy)]
-struct ThetaMemo {
-    /// sin θ_act.
-    sin: f64,
-    /// Cable length L(θ_act) (m).
-    len: f64,
-    /// Moment arm P(θ_act) (m).
-    arm: f64,
 }
 
 impl ElbowController {
@@ -1078,7 +847,7 @@ impl ElbowController {
             comp_exo_extra_nm: 0.0,
             n_compensations: 0,
             theta_start_rad: 0.0,
-            sin_ref: f64::NAN,
+            angle_ref: ElbowAngle::new(f64::NAN),
             target_override_rad: None,
             reached_t_s: f64::NAN,
             comp_measuring: false,
@@ -1112,8 +881,8 @@ impl ElbowController {
             release_motor: false,
             intention,
         };
-        let k = StepConsts::of(&params);
-        Ok(Self { params, condition, curve, state, k })
+        let rest_torque_nm = params.arm.inverse_dynamics_nm(&ElbowAngle::new(params.theta_rest_rad), 0.0);
+        Ok(Self { params, condition, curve, state, rest_torque_nm })
     }
 
     fn initial_gain(p: &ElbowControllerParams, c: Condition) -> f64 {
@@ -1213,12 +982,13 @@ impl ElbowController {
         self.condition != Condition::Fes
     }
 
-    /// Stage 1: the supervisor's input checks. `len` is L(θ_act) of this step.
-    #[inline(always)]
+    /// Stage 1: the supervisor's input checks. `len` is L(θ_act) of this step. A duration check
+    /// compares a timer that adds dt per tick with `duration − dt/2` (robust to its rounding).
+    #[inline]
     fn check_inputs(&mut self, o: &ElbowObs, len: f64, ev: &mut EventBuf) {
         let p = &self.params;
-        let k = &self.k;
         let dt = p.dt_s;
+        let half = 0.5 * dt;
         // all five finite ⇔ the sum of their (x − x) is 0 (each is +0, or NaN for ±∞ and NaN):
         // one test instead of five
         #[allow(clippy::eq_op)] // x − x on purpose
@@ -1234,10 +1004,10 @@ impl ElbowController {
         // Extension a fast *extension* is the arm falling (not a fault), a fast flexion is
         // (|θ̇| > v ⇔ θ̇ > v or θ̇ < −v: the extension side is tested only while driving)
         let driving = matches!(self.state.phase, Phase::Flexion | Phase::Compensation);
-        let fast = o.theta_dot_rad_s > p.velocity_fault_rad_s || (driving && o.theta_dot_rad_s < k.neg_velocity_fault_rad_s);
+        let fast = o.theta_dot_rad_s > p.velocity_fault_rad_s || (driving && o.theta_dot_rad_s < -p.velocity_fault_rad_s);
         let s = &mut self.state;
         s.fast_t_s = if fast { s.fast_t_s + dt } else { 0.0 };
-        if s.fast_t_s >= k.fast_lim_s {
+        if s.fast_t_s >= p.velocity_fault_duration_s - half {
             return self.latch(FaultCode::ExcessiveVelocity, ev);
         }
         if o.load_cell_n > p.load_cell_max_n {
@@ -1246,7 +1016,7 @@ impl ElbowController {
         let last = s.command;
         // lost stimulator acknowledgement while stimulating
         s.noack_t_s = if last.pw_us > 0.0 && !o.stim_ack { s.noack_t_s + dt } else { 0.0 };
-        if s.noack_t_s >= k.ack_lim_s {
+        if s.noack_t_s >= p.ack_timeout_s - half {
             return self.latch(FaultCode::StimulatorAckLost, ev);
         }
         if self.condition == Condition::Fes || !last.motor_enabled {
@@ -1265,12 +1035,12 @@ impl ElbowController {
             s.stuck_t_s = 0.0;
             s.stuck_ref_n = o.load_cell_n;
         }
-        if s.stuck_t_s >= k.stuck_lim_s {
+        if s.stuck_t_s >= p.stuck_duration_s - half {
             return self.latch(FaultCode::LoadCellStuck, ev);
         }
         // persistent slack while the exosuit should pull: filtered tension low for
         // `slack_duration_s` and the motor reeled in `slack_excess_m` more than the arm took up
-        s.lc_filt += k.lc_alpha * (o.load_cell_n - s.lc_filt);
+        s.lc_filt += dt / (p.load_cell_filter_tau_s + dt) * (o.load_cell_n - s.lc_filt);
         if s.tau_ref_exo_nm > p.slack_min_ref_nm && s.lc_filt < p.slack_force_n {
             if s.slack_t_s == 0.0 {
                 s.slack_reel_m = 0.0;
@@ -1278,35 +1048,37 @@ impl ElbowController {
             }
             s.slack_t_s += dt;
             // the commanded take-up (our own output, available even without motor feedback)
-            s.slack_reel_m += last.motor_velocity_rad_s * p.pulley_radius_m * dt;
+            s.slack_reel_m += last.motor_velocity_rad_s * p.cable.pulley_radius_m * dt;
         } else {
             s.slack_t_s = 0.0;
         }
-        if s.slack_t_s >= k.slack_lim_s && s.slack_reel_m - (s.slack_len0_m - len) >= p.slack_excess_m {
+        if s.slack_t_s >= p.slack_duration_s - half && s.slack_reel_m - (s.slack_len0_m - len) >= p.slack_excess_m {
             self.latch(FaultCode::CableSlack, ev);
         }
     }
 
-    /// Stage 2: estimates (θ̇ and θ̈ filters, E-Eq 2.4, E-Eq 2.10) from this step's
-    /// sin θ_act and P(θ_act).
-    fn estimate(&mut self, o: &ElbowObs, m: ThetaMemo) {
-        let k = &self.k;
+    /// Stage 2: estimates (θ̇ and θ̈ filters, E-Eq 2.4, E-Eq 2.10) at this step's angle and
+    /// cable path.
+    #[inline]
+    fn estimate(&mut self, o: &ElbowObs, angle: &ElbowAngle, path: &CablePath) {
+        let p = &self.params;
+        let dt = p.dt_s;
         let s = &mut self.state;
-        let alpha = k.acc_alpha;
+        let alpha = dt / (p.accel_filter_tau_s + dt);
         if !s.has_prev {
             s.v_filt = o.theta_dot_rad_s;
         }
         let v_prev = s.v_filt;
         s.v_filt += alpha * (o.theta_dot_rad_s - s.v_filt);
         // on the first tick v_filt = v_prev = θ̇ (finite here), so this is the +0 of a start at rest
-        let a_raw = (s.v_filt - v_prev) * k.inv_dt;
+        let a_raw = (s.v_filt - v_prev) * (1.0 / dt); // STEP-B
         s.prev_theta_dot = o.theta_dot_rad_s;
         s.has_prev = true;
         s.theta_ddot_est_rad_s2 += alpha * (a_raw - s.theta_ddot_est_rad_s2);
         s.lc_raw = o.load_cell_n;
-        s.tau_m_exo_nm = m.arm * o.load_cell_n; // E-Eq 2.4
-        s.cable_ff_rad_s = m.arm * o.theta_dot_rad_s * k.inv_pulley;
-        s.tau_m_fes_nm = gravity_torque(k.mgl, m.sin) - s.tau_m_exo_nm; // E-Eq 2.10
+        s.tau_m_exo_nm = path.moment_arm_m * o.load_cell_n; // E-Eq 2.4
+        s.cable_ff_rad_s = path.moment_arm_m * o.theta_dot_rad_s * (1.0 / p.cable.pulley_radius_m); // STEP-B
+        s.tau_m_fes_nm = p.arm.inverse_dynamics_nm(angle, 0.0) - s.tau_m_exo_nm; // E-Eq 2.10 (θ̈ = 0)
     }
 
     /// One sample of the fatigue window (E-Eq 2.10–2.11): consecutive windows of
@@ -1314,8 +1086,8 @@ impl ElbowController {
     /// acceleration Δθ̇_f/W are within the bounds (see [`ElbowControllerParams::default`] for why
     /// means); a rejected window starts over. An accepted window is kept until the repetition's
     /// fatigue is computed. Samples need τ_ref^FES > 0 (E-Eq 2.11 divides by it).
+    #[inline]
     fn accumulate_fatigue(&mut self, theta: f64) {
-        let k = &self.k;
         let p = &self.params;
         let s = &mut self.state;
         if s.quasi_static {
@@ -1334,9 +1106,12 @@ impl ElbowController {
         s.fat_acc_m += s.tau_m_fes_nm;
         s.fat_acc_ref += s.tau_ref_fes_nm;
         s.fat_n += 1;
-        if s.fat_n >= k.fat_window_n {
-            let mean_v = (theta - s.fat_theta0_rad) * k.inv_fat_span_s;
-            let mean_a = (s.v_filt - s.fat_v0_rad_s) * k.inv_fat_span_s;
+        let n = fat_window_n(p);
+        if s.fat_n >= n {
+            // the window spans (n − 1) ticks
+            let inv_span = 1.0 / ((n - 1) as f64 * p.dt_s); // STEP-B
+            let mean_v = (theta - s.fat_theta0_rad) * inv_span;
+            let mean_a = (s.v_filt - s.fat_v0_rad_s) * inv_span;
             if mean_v.abs() < p.qs_velocity_max_rad_s && mean_a.abs() < p.qs_accel_max_rad_s2 {
                 s.quasi_static = true;
             } else {
@@ -1381,13 +1156,13 @@ impl ElbowController {
         }
     }
 
-    /// References of a moving target: θ_d, θ̇_d, θ̈_d with sin θ_d, τ_ref^tot of E-Eq 2.2 split by
+    /// References of the target `angle` moving at θ̇_d, θ̈_d: τ_ref^tot of E-Eq 2.2 split by
     /// GainFES (E-Eq 2.3).
-    #[inline(always)]
-    fn set_refs_sin(&mut self, theta: f64, sin: f64, theta_dot: f64, theta_ddot: f64, gain_fes: f64) {
-        let tau = self.params.arm_inertia_kgm2 * theta_ddot + self.k.mgl * sin; // E-Eq 2.2
+    #[inline]
+    fn set_refs(&mut self, angle: &ElbowAngle, theta_dot: f64, theta_ddot: f64, gain_fes: f64) {
+        let tau = self.params.arm.inverse_dynamics_nm(angle, theta_ddot); // E-Eq 2.2
         let s = &mut self.state;
-        s.theta_d_rad = theta;
+        s.theta_d_rad = angle.theta_rad;
         s.theta_d_dot_rad_s = theta_dot;
         s.theta_d_ddot_rad_s2 = theta_ddot;
         s.tau_ref_tot_nm = tau;
@@ -1395,27 +1170,14 @@ impl ElbowController {
         s.tau_ref_exo_nm = (1.0 - gain_fes) * tau;
     }
 
-    /// [`Self::set_refs_sin`] for a target at rest (θ̇_d = θ̈_d = 0): τ_ref^tot is the gravity torque.
-    #[inline(always)]
-    fn set_refs_static(&mut self, theta: f64, sin: f64, gain_fes: f64) {
-        let tau = gravity_torque(self.k.mgl, sin); // E-Eq 2.2, θ̈ = 0
-        let s = &mut self.state;
-        s.theta_d_rad = theta;
-        s.theta_d_dot_rad_s = 0.0;
-        s.theta_d_ddot_rad_s2 = 0.0;
-        s.tau_ref_tot_nm = tau;
-        s.tau_ref_fes_nm = gain_fes * tau; // E-Eq 2.3
-        s.tau_ref_exo_nm = (1.0 - gain_fes) * tau;
-    }
-
-    /// Stage 3–5: state machine, references and PW. `theta` is θ_act (0 if it is not finite, then
-    /// the phase is Fault), `sin` its sine. Returns the PW (µs, unclamped).
-    #[inline(always)] // once per step
-    fn state_machine(&mut self, theta: f64, sin: f64, o: &ElbowObs, ev: &mut EventBuf) -> f64 {
-        let dt = self.params.dt_s;
+    /// Stage 3–5: state machine, references and PW at the measured `angle` (θ = 0 if it is not
+    /// finite, then the phase is Fault). Returns the PW (µs, unclamped).
+    #[inline]
+    fn state_machine(&mut self, angle: &ElbowAngle, o: &ElbowObs, ev: &mut EventBuf) -> f64 {
+        let theta = angle.theta_rad;
         match self.state.phase {
             Phase::Fault => {
-                self.set_refs_static(theta, sin, 0.0);
+                self.set_refs(angle, 0.0, 0.0, 0.0);
                 self.state.tau_ref_exo_nm = 0.0;
                 0.0
             }
@@ -1423,16 +1185,15 @@ impl ElbowController {
                 // exosuit compensates gravity at the actual angle (E-Sec 2.2.4; θ̈ term omitted:
                 // measured acceleration would feed back into the reference), the fraction
                 // `break_gravity_fraction` of it (see there)
-                self.set_refs_static(theta, sin, 0.0);
+                self.set_refs(angle, 0.0, 0.0, 0.0);
                 self.state.tau_ref_exo_nm *= self.params.break_gravity_fraction;
-                let it = self.state.intention.step(o.emg, o.emg_valid, dt);
-                if let Some(it) = it {
+                if let Some(it) = self.state.intention.step(o.emg, o.emg_valid, self.params.dt_s) {
                     let target = self.state.target_override_rad.unwrap_or(it.angle_rad);
                     let target = target.clamp(self.params.theta_rest_rad, self.params.theta_max_rad);
                     let s = &mut self.state;
                     s.theta_triggered_rad = it.angle_rad;
                     s.theta_ref_rad = target;
-                    s.sin_ref = crate::math::sin(target);
+                    s.angle_ref = ElbowAngle::new(target);
                     s.theta_start_rad = theta;
                     ev.push(s.t_s, EventKind::Intention { triggered_rad: it.angle_rad, target_rad: target, peak: it.peak, emg_mean: it.emg_mean });
                     self.enter(Phase::Flexion, ev);
@@ -1447,27 +1208,28 @@ impl ElbowController {
 
     /// Flexion: minimum-jerk reference (E-Eq 2.13), PW by E-Eq 2.8, the exits to Extension and
     /// Compensation (see the module docs).
-    #[inline(always)]
+    #[inline]
     fn flexion_tick(&mut self, theta: f64, ev: &mut EventBuf) -> f64 {
-        let k = self.k;
+        let p = &self.params;
+        let (duration, wait, hold, tol, half) = (p.flexion_duration_s, p.flexion_wait_s, p.hold_s, p.reach_tol_rad, 0.5 * p.dt_s);
         let t = self.state.t_phase_s;
         let theta_ref = self.state.theta_ref_rad;
-        let (th, thd, thdd) = min_jerk_pre(self.state.theta_start_rad, theta_ref, self.params.flexion_duration_s, k.inv_flex_d, k.inv_flex_d2, t); // E-Eq 2.13
-        self.set_refs_sin(th, crate::math::sin(th), thd, thdd, self.state.gain_fes);
+        let (th, thd, thdd) = min_jerk(self.state.theta_start_rad, theta_ref, duration, t); // E-Eq 2.13
+        self.set_refs(&ElbowAngle::new(th), thd, thdd, self.state.gain_fes);
         let pw = self.fes_pw();
         if theta >= theta_ref {
             // "Whenever the actual angle θ_act overcomes θ_ref, the state machine enters
             // into the Extension phase" (E-Fig 2.9): also during the trajectory.
             self.begin_extension(theta, pw, ev);
-        } else if t >= k.flex_end_s {
+        } else if t >= duration - half {
             self.accumulate_fatigue(theta);
-            let reached = theta >= theta_ref - self.params.reach_tol_rad;
+            let reached = theta >= theta_ref - tol;
             if reached && self.state.reached_t_s.is_nan() {
                 self.state.reached_t_s = t;
             }
-            if !self.state.reached_t_s.is_nan() && t - self.state.reached_t_s >= k.hold_lim_s {
+            if !self.state.reached_t_s.is_nan() && t - self.state.reached_t_s >= hold - half {
                 self.begin_extension(theta, pw, ev);
-            } else if self.state.reached_t_s.is_nan() && t >= k.flex_wait_end_s {
+            } else if self.state.reached_t_s.is_nan() && t >= duration + wait - half {
                 self.state.command.pw_us = clamp_pw_us(pw);
                 self.enter(Phase::Compensation, ev);
             }
@@ -1477,30 +1239,31 @@ impl ElbowController {
 
     /// Compensation: fatigue estimate (E-Eq 2.10–2.12), PW ramp or exosuit takeover, PW offset
     /// (E-Eq 2.14) on reaching θ_ref − tol or at the timeout.
+    #[inline]
     fn compensation_tick(&mut self, theta: f64, ev: &mut EventBuf) -> f64 {
-        let k = self.k;
+        let half = 0.5 * self.params.dt_s;
         let g = self.state.gain_fes;
-        self.set_refs_static(self.state.theta_ref_rad, self.state.sin_ref, g);
+        let angle_ref = self.state.angle_ref;
+        self.set_refs(&angle_ref, 0.0, 0.0, g);
         let t = self.state.t_phase_s;
         if self.state.comp_measuring {
             self.accumulate_fatigue(theta);
-            if self.state.quasi_static {
-                self.finish_fatigue(ev);
-            } else if t >= k.fatigue_timeout_lim_s {
+            if self.state.quasi_static || t >= self.params.fatigue_timeout_s - half {
                 self.finish_fatigue(ev);
             }
         } else {
             let fes_used = self.condition != Condition::Exo && g > 0.0;
+            let p = &self.params;
             let s = &mut self.state;
             if fes_used && !s.comp_saturated {
-                s.comp_pw_us += k.pw_ramp_step_us;
+                s.comp_pw_us += p.pw_ramp_us_per_s * p.dt_s;
                 if s.comp_pw_us >= self.curve.pw_max_us() {
                     s.comp_pw_us = self.curve.pw_max_us();
                     s.comp_saturated = true;
                     ev.push(s.t_s, EventKind::PwSaturated);
                 }
             } else if self.condition != Condition::Fes {
-                s.comp_exo_extra_nm = (s.comp_exo_extra_nm + k.exo_ramp_step_nm).min(self.params.exo_comp_max_nm);
+                s.comp_exo_extra_nm = (s.comp_exo_extra_nm + p.exo_comp_ramp_nm_per_s * p.dt_s).min(p.exo_comp_max_nm);
             }
         }
         self.state.tau_ref_exo_nm += self.state.comp_exo_extra_nm;
@@ -1508,7 +1271,7 @@ impl ElbowController {
         if theta >= self.state.theta_ref_rad - self.params.reach_tol_rad {
             self.finish_compensation(ev);
             self.begin_extension(theta, pw, ev);
-        } else if t >= k.comp_timeout_lim_s {
+        } else if t >= self.params.compensation_timeout_s - half {
             ev.push(self.state.t_s, EventKind::TargetNotReached);
             self.finish_compensation(ev);
             self.begin_extension(theta, pw, ev);
@@ -1520,16 +1283,19 @@ impl ElbowController {
     /// tension is progressively released" (E-Sec 2.2.4): the total torque reference falls
     /// monotonically (minimum-jerk shape) from its value at entry to the gravity torque at θ_rest;
     /// PW ramps linearly to 0 and the exosuit takes over FES's share.
-    #[inline(always)]
+    #[inline]
     fn extension_tick(&mut self, theta: f64, ev: &mut EventBuf) -> f64 {
-        let k = &self.k;
-        let d = self.params.extension_duration_s;
+        let p = &self.params;
+        let half = 0.5 * p.dt_s;
+        let d = p.extension_duration_s;
+        let tau_rest = self.rest_torque_nm;
+        let mgl = p.arm.mass_kg * p.arm.gravity_m_per_s2 * p.arm.lc_m;
         let st = &mut self.state;
         let t = st.t_phase_s;
-        let sh = min_jerk_pre(0.0, 1.0, d, k.inv_ext_d, 0.0, t).0;
-        let tau_d = st.ext_tau_entry_nm * (1.0 - sh) + k.tau_rest_nm * sh;
-        st.theta_d_rad = crate::math::asin(clamp_ordered(tau_d / k.mgl, -1.0, 1.0)); // static equilibrium of τ_d
-        let lin = clamp_ordered(1.0 - t / d, 0.0, 1.0);
+        let sh = min_jerk_shape(d, t);
+        let tau_d = st.ext_tau_entry_nm * (1.0 - sh) + tau_rest * sh;
+        st.theta_d_rad = crate::math::asin((tau_d / mgl).clamp(-1.0, 1.0)); // static equilibrium of τ_d
+        let lin = (1.0 - t / d).clamp(0.0, 1.0);
         let g = st.ext_gain_entry * lin;
         st.theta_d_dot_rad_s = 0.0;
         st.theta_d_ddot_rad_s2 = 0.0;
@@ -1537,10 +1303,11 @@ impl ElbowController {
         st.tau_ref_fes_nm = g * tau_d;
         st.tau_ref_exo_nm = (1.0 - g) * tau_d + st.ext_exo_extra_nm * (1.0 - sh);
         let pw = st.ext_pw_entry_us * lin;
-        if t >= k.ext_done_s && theta <= k.rest_reach_rad {
+        let (rest_reached, timeout) = (p.theta_rest_rad + p.reach_tol_rad, d + p.extension_timeout_s - half);
+        if t >= d - half && theta <= rest_reached {
             self.enter(Phase::Break, ev);
             return 0.0;
-        } else if t >= k.ext_timeout_s {
+        } else if t >= timeout {
             ev.push(self.state.t_s, EventKind::ExtensionTimeout);
             self.enter(Phase::Break, ev);
             return 0.0;
@@ -1549,6 +1316,7 @@ impl ElbowController {
     }
 
     /// FES charge module: E-Eq 2.8 for the current τ_ref^FES (0 in the Exo condition).
+    #[inline]
     fn fes_pw(&self) -> f64 {
         if self.condition == Condition::Exo {
             return 0.0;
@@ -1557,13 +1325,14 @@ impl ElbowController {
     }
 
     fn begin_extension(&mut self, theta: f64, pw_now: f64, ev: &mut EventBuf) {
-        let p = &self.params;
+        let arm = self.params.arm;
         let tau_ref_exo_now = self.state.tau_ref_exo_nm;
         let g = self.state.gain_fes;
         // start of the torque ramp: the gravity torque at the target or, if the arm overshot
         // beyond it, at the actual angle (whichever is smaller), so the release never asks for
         // more torque than holding the arm where it is; PW and τ_ref^exo stay continuous
-        let tau0 = p.arm_torque_nm(self.state.theta_ref_rad, 0.0).min(p.arm_torque_nm(theta, 0.0)).max(0.0);
+        let hold = |th: f64| arm.inverse_dynamics_nm(&ElbowAngle::new(th), 0.0);
+        let tau0 = hold(self.state.theta_ref_rad).min(hold(theta)).max(0.0);
         self.enter(Phase::Extension, ev);
         let s = &mut self.state;
         s.ext_tau_entry_nm = tau0;
@@ -1581,15 +1350,16 @@ impl ElbowController {
     /// they are kept ≤ 0 (no further reeling in, e.g. near the flexion end stop where P(θ) is small).
     ///
     /// Returns a value in [−w_max, w_max] or NaN (a non-finite reference that no guard caught).
+    #[inline]
     fn admittance(&mut self) -> f64 {
         let p = &self.params;
-        let k = &self.k;
         let s = &mut self.state;
         let w_max = p.motor_velocity_max_rad_s;
-        s.adm_w = clamp_ordered(s.adm_w, k.w_min, w_max);
+        s.adm_w = s.adm_w.clamp(-w_max, w_max);
         let e = s.tau_ref_exo_nm - s.tau_m_exo_nm;
         s.adm_integral = if p.ki_rad_s2_per_nm > 0.0 {
-            clamp_ordered(s.adm_integral + e * p.dt_s, k.adm_integral_min, k.adm_integral_limit)
+            let limit = w_max / p.ki_rad_s2_per_nm;
+            (s.adm_integral + e * p.dt_s).clamp(-limit, limit)
         } else {
             0.0
         };
@@ -1606,8 +1376,8 @@ impl ElbowController {
             s.adm_integral = s.adm_integral.min(0.0);
         }
         let u = p.kp_rad_s_per_nm * e + p.ki_rad_s2_per_nm * s.adm_integral;
-        s.adm_w += k.adm_alpha * (u - s.adm_w);
-        let mut w = clamp_ordered(s.adm_w + p.velocity_ff_gain * s.cable_ff_rad_s, k.w_min, w_max);
+        s.adm_w += p.dt_s / (p.kd_s + p.dt_s) * (u - s.adm_w);
+        let mut w = (s.adm_w + p.velocity_ff_gain * s.cable_ff_rad_s).clamp(-w_max, w_max);
         if slack {
             w = w.max(0.0);
         }
@@ -1618,12 +1388,14 @@ impl ElbowController {
     }
 
     /// The admittance with the motor off: integrator and filter reset.
+    #[inline]
     fn admittance_off(&mut self) {
         self.state.adm_integral = 0.0;
         self.state.adm_w = 0.0;
     }
 
     /// One control tick: sensor readings in, commands (and this tick's events) out.
+    #[inline]
     pub fn step(&mut self, obs: &ElbowObs) -> ElbowStep {
         let mut events = EventBuf::new();
         let command = self.step_into(obs, &mut events);
@@ -1632,70 +1404,60 @@ impl ElbowController {
 
     /// [`Self::step`] writing this tick's events into a caller-owned buffer (cleared first), so a
     /// fixed-rate loop neither rebuilds nor copies the buffer every tick. Returns the commands.
+    #[inline]
     pub fn step_into(&mut self, obs: &ElbowObs, events: &mut EventBuf) -> ElbowCommand {
-        self.step_into_hinted(obs, events, None)
-    }
-
-    /// [`Self::step_into`] with an optional [`AngleHint`] (sin θ, cos θ and possibly the cable
-    /// geometry) the caller already computed (a simulation loop whose plant uses the same angle).
-    /// The hint is used only if its θ equals the observed angle bit for bit; its values must be
-    /// the controller's own (the session tests this for the geometry), so the result is exactly
-    /// that of [`Self::step`]. Forced inline: the session's per-tick call.
-    #[inline(always)]
-    pub fn step_into_hinted(&mut self, obs: &ElbowObs, events: &mut EventBuf, hint: Option<AngleHint>)
-                            -> ElbowCommand {
         events.clear();
         let ev = events;
-        let (sn, cs, cable) = match hint {
-            Some(h) if h.theta_rad.to_bits() == obs.theta_rad.to_bits() => (h.sin_theta, h.cos_theta, h.cable_len_arm_m),
-            _ => {
-                let (s, c) = crate::math::sincos(obs.theta_rad);
-                (s, c, None)
-            }
-        };
-        let (len, arm) = match cable {
-            Some(g) => g,
-            None => self.params.geometry_sc(sn, cs),
-        };
-        let memo = ThetaMemo { sin: sn, len, arm };
+        // kinematics of the measured angle, once per step (NaN for a non-finite angle)
+        let angle = ElbowAngle::new(obs.theta_rad);
+        let path = self.params.cable.path(&angle);
         let dt = self.params.dt_s;
         self.state.t_s += dt;
         self.state.t_phase_s += dt;
         // 1. supervisor input checks
         if self.state.fault.is_none() {
-            self.check_inputs(obs, memo.len, ev);
+            self.check_inputs(obs, path.length_m, ev);
         }
         // 2. estimation (only with finite inputs)
         if self.state.fault != Some(FaultCode::NonFiniteInput) {
-            self.estimate(obs, memo);
+            self.estimate(obs, &angle, &path);
         }
         // 3–5. state machine, Dynamic Arm Module, assistance split, FES charge module
         // (a non-finite angle has latched the fault: the Fault references use θ = 0)
         let pw = if obs.theta_rad.is_finite() {
-            self.state_machine(obs.theta_rad, memo.sin, obs, ev)
+            self.state_machine(&angle, obs, ev)
         } else if self.state.phase == Phase::Fault {
-            self.state_machine(0.0, crate::math::sin(0.0), obs, ev)
+            self.state_machine(&ElbowAngle::new(0.0), obs, ev)
         } else {
             0.0
         };
-        // 6. exosuit controller; 7. outputs within their limits by construction: PW clamped
-        // here, |w_r| ≤ w_max by the admittance (or the pay-out velocity, validated ≤ w_max),
-        // the torque limit is the parameter or 0; only a NaN velocity is left to catch
+        let cmd = self.command(pw);
+        self.state.command = cmd;
+        cmd
+    }
+
+    /// Stages 6–7: exosuit controller and the output limits. The outputs are within their limits
+    /// by construction: PW clamped here, |w_r| ≤ w_max by the admittance (or the pay-out velocity,
+    /// validated ≤ w_max), the torque limit is the parameter or 0; only a NaN velocity is left to
+    /// catch.
+    #[inline]
+    fn command(&mut self, pw: f64) -> ElbowCommand {
+        let p = &self.params;
         let motor = self.motor_available();
         let mut cmd = ElbowCommand {
             pw_us: if self.condition == Condition::Exo { 0.0 } else { clamp_pw_us(pw) },
-            stim_frequency_hz: self.params.stim_frequency_hz,
+            stim_frequency_hz: p.stim_frequency_hz,
             motor_velocity_rad_s: 0.0,
-            motor_torque_limit_nm: self.params.motor_torque_limit_nm,
+            motor_torque_limit_nm: p.motor_torque_limit_nm,
             motor_enabled: motor,
         };
         if self.state.phase == Phase::Fault {
             // safe state: no stimulation, release the cable, then zero torque
             cmd.pw_us = 0.0;
             let s = &mut self.state;
-            if s.release_motor && s.release_t_s < self.k.release_lim_s {
-                s.release_t_s += dt;
-                cmd.motor_velocity_rad_s = -self.params.release_velocity_rad_s;
+            if s.release_motor && s.release_t_s < p.release_duration_s - 0.5 * p.dt_s {
+                s.release_t_s += p.dt_s;
+                cmd.motor_velocity_rad_s = -p.release_velocity_rad_s;
                 cmd.motor_enabled = true;
             } else {
                 cmd.motor_enabled = false;
@@ -1709,7 +1471,6 @@ impl ElbowController {
             self.admittance_off();
             cmd.motor_torque_limit_nm = 0.0;
         }
-        self.state.command = cmd;
         cmd
     }
 }
@@ -1750,10 +1511,10 @@ mod tests {
         let h = 1e-6;
         for i in 0..30 {
             let th = 0.1 * i as f64;
-            let fd = -(p.cable_length_m(th + h) - p.cable_length_m(th - h)) / (2.0 * h);
-            assert!((p.moment_arm_m(th) - fd).abs() < 1e-7, "θ {th}");
+            let fd = -(p.cable.length_m(th + h) - p.cable.length_m(th - h)) / (2.0 * h);
+            assert!((p.cable.moment_arm_m(th) - fd).abs() < 1e-7, "θ {th}");
         }
-        assert!(p.moment_arm_m(0.0) > 0.0);
+        assert!(p.cable.moment_arm_m(0.0) > 0.0);
     }
 
     #[test]
@@ -1788,7 +1549,7 @@ mod tests {
     /// reference the FES "can" deliver (`fes_eff`), the exosuit part is tracked exactly.
     fn drive(c: &mut ElbowController, fes_eff: f64, t_end: f64, contraction_at: f64, peak: f64) -> (Vec<ElbowEvent>, Vec<(f64, Phase)>) {
         let p = *c.params();
-        let mgl = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m;
+        let mgl = p.arm.mass_kg * p.arm.gravity_m_per_s2 * p.arm.lc_m;
         let mut theta = p.theta_rest_rad;
         let mut evs = Vec::new();
         let mut phases = Vec::new();
@@ -1805,7 +1566,7 @@ mod tests {
             let theta_new = theta + (eq - theta) * (p.dt_s / 0.3);
             let theta_dot = (theta_new - theta) / p.dt_s;
             theta = theta_new;
-            let tension = exo / p.moment_arm_m(theta).max(1e-3) + 5.0 * crate::math::sin(50.0 * t);
+            let tension = exo / p.cable.moment_arm_m(theta).max(1e-3) + 5.0 * crate::math::sin(50.0 * t);
             let tc = t - contraction_at;
             let emg = 10.0 + if (0.0..1.0).contains(&tc) { peak * crate::math::sin(core::f64::consts::PI * tc) } else { 0.0 };
             let valid = s.command.pw_us == 0.0 && s.phase == Phase::Break;
@@ -1922,10 +1683,7 @@ mod tests {
         let ap = arm::ArmParams::from_anthropometry(85.0, 1.83).unwrap();
         let xp = exosuit::ExosuitParams::default();
         let mut cp = ElbowControllerParams::default();
-        cp.arm_mass_kg = ap.spec().mass_kg;
-        cp.arm_lc_m = ap.spec().lc_m;
-        cp.arm_inertia_kgm2 = ap.spec().inertia_kg_m2;
-        cp.g_m_s2 = ap.spec().gravity_m_per_s2;
+        cp.arm = *ap.segment();
         let mut c = ElbowController::new(cp, Condition::Exo, FesCurve::default()).unwrap();
         c.set_target_override(Some(60f64.to_radians()));
         let mut a = arm::ArmState::at_rest(cp.theta_rest_rad);
@@ -1939,8 +1697,9 @@ mod tests {
         let mut last = Phase::Break;
         for i in 0..20_000 {
             let t = i as f64 * dt;
-            let out = exosuit::step(&xp, &mut x, &exosuit::ExosuitInput { speed_ref_rad_per_s: cmd.motor_velocity_rad_s, enabled: cmd.motor_enabled, theta_rad: a.theta_rad, theta_dot_rad_per_s: a.theta_dot_rad_per_s }, dt);
-            arm::step(&ap, &mut a, &arm::ArmInput { exo_torque_nm: out.elbow_torque_nm, ..Default::default() }, dt);
+            let out = exosuit::step(&xp, &mut x, &exosuit::ExosuitInput { speed_ref_rad_per_s: cmd.motor_velocity_rad_s, enabled: cmd.motor_enabled, angle: arm::ElbowAngle::new(a.theta_rad), theta_dot_rad_per_s: a.theta_dot_rad_per_s }, dt);
+            let angle = arm::ElbowAngle::new(a.theta_rad);
+            arm::step(&ap, &mut a, &angle, &arm::ArmInput { exo_torque_nm: out.elbow_torque_nm, ..Default::default() }, dt);
             let tc = t - 3.0;
             let emg = 10.0 + if (0.0..1.0).contains(&tc) { 12.0 * crate::math::sin(core::f64::consts::PI * tc) } else { 0.0 };
             let o = ElbowObs { theta_rad: a.theta_rad, theta_dot_rad_s: a.theta_dot_rad_per_s, load_cell_n: out.load_cell_n, motor_velocity_rad_s: out.motor_speed_rad_per_s, motor_torque_nm: out.motor_torque_nm, emg, emg_valid: true, stim_ack: true };
@@ -1985,12 +1744,12 @@ mod tests {
         let mut c = ctl(Condition::Exo);
         let th = 0.5;
         // e_r = 0: the tension of the Break reference (the compensated fraction of gravity)
-        let f = p.break_gravity_fraction * p.arm_torque_nm(th, 0.0) / p.moment_arm_m(th);
+        let f = p.break_gravity_fraction * p.arm.gravity_torque_nm(&ElbowAngle::new(th)) / p.cable.moment_arm_m(th);
         let mut w = 0.0;
         for _ in 0..200 {
             w = c.step(&ElbowObs { theta_rad: th, theta_dot_rad_s: 0.4, load_cell_n: f, ..Default::default() }).command.motor_velocity_rad_s;
         }
-        let ff = p.velocity_ff_gain * p.moment_arm_m(th) * 0.4 / p.pulley_radius_m;
+        let ff = p.velocity_ff_gain * p.cable.moment_arm_m(th) * 0.4 / p.cable.pulley_radius_m;
         assert!((w - ff).abs() < 1e-6, "w {w} vs feedforward {ff}");
     }
 }

@@ -485,7 +485,7 @@ pub fn recruited_fitness(params: &Ding2007Params, state: &Ding2007State, drive: 
 }
 
 /// aⁿ for the fitness fatigue term: exact products for n = 1, 2 (the presets), `pow` otherwise.
-#[inline(always)]
+#[inline]
 fn activation_power(a: f64, n: f64) -> f64 {
     if n == 1.0 {
         a
@@ -560,6 +560,7 @@ impl AdvanceConsts {
 /// Advance the state by `dt_s` (> 0) without pulses: CN and S exactly, (F, A, τ1, Km, μ) by one RK4
 /// step. Keep `dt_s` ≲ 1 ms for accuracy (the tests use ≤ 0.25 ms against a 1e-3 tolerance).
 /// Allocates nothing. Non-positive or non-finite `dt_s` leaves the state unchanged.
+#[inline]
 pub fn advance(params: &Ding2007Params, state: &mut Ding2007State, dt_s: f64) {
     if !dt_s.is_finite() || dt_s <= 0.0 {
         return;
@@ -570,7 +571,7 @@ pub fn advance(params: &Ding2007Params, state: &mut Ding2007State, dt_s: f64) {
 /// (x, 1/(τ1 + τ2 x)) with x = CN/(Km + CN), the two CN-dependent factors of dF/dt (D03 Eq. 2),
 /// from one division: with κ = Km + CN and D = τ1 κ + τ2 CN, x = CN·D/(κD) and
 /// 1/(τ1 + τ2 x) = κ/D = κ²/(κD). `inv_tau1` = 1/τ1 is the value at CN ≤ 0.
-#[inline(always)]
+#[inline]
 fn occupancy_and_rate(cn: f64, km: f64, tau1: f64, tau2: f64, inv_tau1: f64) -> (f64, f64) {
     if cn > 0.0 {
         let kappa = km + cn;
@@ -594,7 +595,7 @@ fn occupancy_and_rate(cn: f64, km: f64, tau1: f64, tau2: f64, inv_tau1: f64) -> 
 /// dF/dt = −F/τ1 and dμ/dt = (1 − μ)/T_rec, advanced by their exact solutions
 /// (F ← F e^{-h/τ1}, 1 − μ ← (1 − μ) e^{-h/T_rec}) instead of RK4 (which agrees with them to
 /// ~1e-9 relative per 1-ms step).
-#[inline(always)] // the loops' per-tick muscle step: inlined into `step_with`'s few call sites
+#[inline]
 pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &AdvanceConsts) {
     let p = &params.spec;
     let h = k.h;
@@ -703,8 +704,8 @@ pub fn advance_with(params: &Ding2007Params, state: &mut Ding2007State, k: &Adva
 /// the single μ, with fatigue term φ_k r^(n−1) xⁿ and recovery factor 1 − φ_k x (Simpson means of
 /// x and xⁿ over the step). Returns (pool mean of the new μ_k, recruited mean at the start,
 /// recruited mean at the end).
-#[inline(always)] // the study muscle's per-tick step: a call cost ≈ 40 instructions
 #[allow(clippy::too_many_arguments)]
+#[inline]
 fn step_fitness_layers(p: &Ding2007Spec, k: &AdvanceConsts, mu: &mut [f64; MAX_FITNESS_LAYERS],
                        split: LayerSplit, r: f64, x0: f64, x_mid: f64, x_end: f64) -> (f64, f64, f64) {
     let layers = p.fitness_layers as usize;
@@ -870,6 +871,7 @@ pub fn advance_by(params: &Ding2007Params, state: &mut Ding2007State, duration_s
 }
 
 /// One control-loop step: deliver `pulse` (if any) at the start, then advance by `dt_s`.
+#[inline]
 pub fn step(params: &Ding2007Params, state: &mut Ding2007State, dt_s: f64, pulse: Option<Pulse>) {
     if let Some(p) = pulse {
         apply_pulse(params, state, p);
@@ -928,6 +930,36 @@ pub fn simulate(
         out[j] = *state;
     }
     Ok(())
+}
+
+/// Force–velocity of the stimulated muscle (the Ding model is isometric): applied where the
+/// force becomes elbow torque (see `crate::elbow::plant`).
+/// Maximum shortening velocity of the biceps, m/s: 10 l0/s (Zajac 1989) × l0 = 0.116 m
+/// (Holzbaur et al. 2005, biceps long head).
+pub const BICEPS_V_MAX_M_PER_S: f64 = 1.16;
+
+/// Hill-type force–velocity factor f_v(v) of the stimulated biceps, applied where the Ding force
+/// becomes elbow torque (the Ding model is isometric). `v` is the shortening speed (m/s, > 0
+/// shortening, i.e. flexing), `v_max` the maximum shortening speed.
+/// - shortening: Hill 1938 (Proc R Soc B 126:136) hyperbola f_v = (1 − v/v_max)/(1 + v/(k v_max))
+///   with k = a/F0 = 0.25 (the curvature Hill reported and e.g. Zajac 1989 uses), 0 at v ≥ v_max;
+/// - lengthening (v < 0): f_v = 1 + 0.8 x/(x + 0.16), x = −v/v_max (*chosen* form): it rises to the
+///   ≈ 1.8 F0 plateau of eccentric force (Katz 1939, J Physiol 96:45) and has the same slope at
+///   v = 0 as the shortening branch (0.8/0.16 = (1 + 1/k) = 5), so f_v is C¹.
+/// The factor makes a fast FES flexion weaker and a falling arm meet more muscle resistance, i.e.
+/// it damps the arm (the undamped Ding torque let it ring after an FES flexion).
+pub fn force_velocity_factor(v_m_per_s: f64, v_max_m_per_s: f64) -> f64 {
+    const K: f64 = 0.25;
+    let x = v_m_per_s / v_max_m_per_s;
+    if !x.is_finite() {
+        return 1.0;
+    }
+    if x >= 0.0 {
+        if x >= 1.0 { 0.0 } else { (1.0 - x) / (1.0 + x / K) }
+    } else {
+        let xl = -x;
+        1.0 + 0.8 * xl / (xl + 0.16)
+    }
 }
 
 #[cfg(test)]
@@ -1348,4 +1380,19 @@ mod tests {
         assert_eq!(a, b);
         assert!(a[4].force_n > 50.0);
     }
+    #[test]
+    fn force_velocity_factor_shape() {
+        let vm = BICEPS_V_MAX_M_PER_S;
+        assert_eq!(force_velocity_factor(0.0, vm), 1.0);
+        assert_eq!(force_velocity_factor(vm, vm), 0.0);
+        // Hill: (1 − x)/(1 + 4x) at x = 0.25 → 0.75/2 = 0.375
+        assert!((force_velocity_factor(0.25 * vm, vm) - 0.375).abs() < 1e-12);
+        // eccentric plateau ≈ 1.8, C¹ at 0 (slope −5/v_max on both sides)
+        assert!((force_velocity_factor(-100.0 * vm, vm) - 1.8).abs() < 0.01);
+        let h = 1e-7 * vm;
+        let left = (force_velocity_factor(0.0, vm) - force_velocity_factor(-h, vm)) / h;
+        let right = (force_velocity_factor(h, vm) - force_velocity_factor(0.0, vm)) / h;
+        assert!((left * vm + 5.0).abs() < 1e-4 && (right * vm + 5.0).abs() < 1e-4, "{left} {right}");
+    }
+
 }

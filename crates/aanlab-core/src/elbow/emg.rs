@@ -124,21 +124,10 @@ pub struct EmgOutput {
     pub available: bool,
 }
 
-/// `u.clamp(0, 1)` if finite, else 0 — as comparisons (two on the usual in-range path instead
-/// of a finiteness test and a clamp; the same value for every input, −0 and NaN included).
-#[inline(always)]
+/// `u.clamp(0, 1)` if finite, else 0.
+#[inline]
 fn unit_activation(u: f64) -> f64 {
-    if u >= 0.0 {
-        if u <= 1.0 {
-            u
-        } else if u < f64::INFINITY {
-            1.0
-        } else {
-            0.0
-        }
-    } else {
-        0.0 // negative (clamped to 0), −∞ or NaN
-    }
+    if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.0 }
 }
 
 /// Advance by one sample of length `dt_s` with voluntary activation `activation` ∈ [0, 1]
@@ -181,14 +170,6 @@ pub fn step(params: &EmgParams, state: &mut EmgState, activation: f64, stim_on: 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn unit_activation_is_the_finite_clamp() {
-        for u in [0.0, -0.0, 1e-300, 0.3, 1.0, 1.0000001, 1e300, -1e-300, -2.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
-            let truth = if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.0 };
-            assert_eq!(unit_activation(u).to_bits(), truth.to_bits(), "u {u}");
-        }
-    }
 
     #[test]
     fn envelope_is_unbiased_and_grows_with_activation() {

@@ -43,10 +43,91 @@
 //! - sheath friction μ = 0.1 over a total bend β = π rad (capstan law for Bowden cables, e.g.
 //!   Schiele et al. 2006, IROS, "Bowden cable actuator for force-feedback exoskeletons") — *chosen*.
 //! - load cell range 20 kg × g = 196.1 N (ZNLBM-1, E-Sec 2.1.1), noise σ = 0.2 N — *chosen*.
-use crate::math::cold_path;
 use crate::error::{in_range, non_negative, positive, ParamError};
 use crate::elbow::noise::Gauss;
 use crate::rng::Rng;
+use crate::elbow::arm::ElbowAngle;
+
+/// The cable's routing: the two anchors on the harness (E-Eq 2.4) and the motor pulley. One
+/// definition for the plant ([`ExosuitSpec::cable`]) and the controller, which takes the suit's.
+///
+/// Elbow at the origin, upper arm along +y, anterior +x: proximal anchor A = (h_p, d_p), distal
+/// anchor B(θ) = d_d (sin θ, −cos θ) + h_d (cos θ, sin θ) on the forearm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CableGeometry {
+    /// d_p: proximal anchor distance from the elbow along the upper arm, m (*chosen* 0.15).
+    pub proximal_m: f64,
+    /// h_p: proximal anchor offset, anterior of the upper-arm axis, m (*chosen* 0.04).
+    pub proximal_offset_m: f64,
+    /// d_d: distal anchor distance from the elbow along the forearm, m (*chosen* 0.12).
+    pub distal_m: f64,
+    /// h_d: distal anchor offset, anterior of the forearm axis, m (*chosen* 0.04).
+    pub distal_offset_m: f64,
+    /// r_p: pulley radius, m (35 mm pulley, E-Sec 2.1.1: 0.0175).
+    pub pulley_radius_m: f64,
+}
+
+impl Default for CableGeometry {
+    fn default() -> Self {
+        Self { proximal_m: 0.15, proximal_offset_m: 0.04, distal_m: 0.12, distal_offset_m: 0.04, pulley_radius_m: 0.0175 }
+    }
+}
+
+/// Length and moment arm of the cable at one angle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CablePath {
+    /// L(θ): straight cable length between the anchors, m.
+    pub length_m: f64,
+    /// P(θ): moment arm of the cable about the elbow, m (E-Eq 2.4; positive = tension flexes).
+    pub moment_arm_m: f64,
+}
+
+impl CableGeometry {
+    /// Check the fields (`names`: the owner's field names, in declaration order).
+    pub fn validate(&self, names: [&'static str; 5]) -> Result<(), ParamError> {
+        in_range(names[0], self.proximal_m, 0.01, 0.5, "in [0.01, 0.5] m")?;
+        in_range(names[1], self.proximal_offset_m, 0.0, 0.2, "in [0, 0.2] m")?;
+        in_range(names[2], self.distal_m, 0.01, 0.5, "in [0.01, 0.5] m")?;
+        in_range(names[3], self.distal_offset_m, 0.0, 0.2, "in [0, 0.2] m")?;
+        if self.proximal_offset_m + self.distal_offset_m <= 0.0 {
+            return Err(ParamError { field: names[3], value: self.distal_offset_m, allowed: "> 0 m when the proximal offset is 0" });
+        }
+        in_range(names[4], self.pulley_radius_m, 1e-3, 0.2, "in [0.001, 0.2] m")
+    }
+
+    /// Proximal and distal anchor positions (m) in the upper-arm frame at `angle`.
+    #[inline]
+    pub fn anchors(&self, angle: &ElbowAngle) -> ([f64; 2], [f64; 2]) {
+        let (sn, cs) = (angle.sin, angle.cos);
+        let prox = [self.proximal_offset_m, self.proximal_m];
+        let dist = [self.distal_m * sn + self.distal_offset_m * cs, -self.distal_m * cs + self.distal_offset_m * sn];
+        (prox, dist)
+    }
+
+    /// L(θ) and P(θ) at `angle`: L = |A − B|, P = (B × u)_z with u = (A − B)/L, the signed
+    /// perpendicular distance from the elbow to the cable line (= −dL/dθ, E-Eq 2.4); 0 for a
+    /// degenerate length.
+    #[inline]
+    pub fn path(&self, angle: &ElbowAngle) -> CablePath {
+        let (p, d) = self.anchors(angle);
+        let (ux, uy) = (p[0] - d[0], p[1] - d[1]);
+        let l = crate::math::sqrt(ux * ux + uy * uy);
+        let arm = if l < 1e-9 { 0.0 } else { (d[0] * uy - d[1] * ux) / l };
+        CablePath { length_m: l, moment_arm_m: arm }
+    }
+
+    /// L(θ), m.
+    pub fn length_m(&self, theta_rad: f64) -> f64 {
+        self.path(&ElbowAngle::new(theta_rad)).length_m
+    }
+
+    /// P(θ), m (E-Eq 2.4). With the straight-line model P turns negative only if the anchors are
+    /// placed so that the cable line passes behind the elbow at extreme flexion (not with the
+    /// defaults, P(145°) = 0.019 m; a real cable would then wrap over the soft tissue).
+    pub fn moment_arm_m(&self, theta_rad: f64) -> f64 {
+        self.path(&ElbowAngle::new(theta_rad)).moment_arm_m
+    }
+}
 
 /// Motor, cable, sheath, load cell and anchor parameters (SI, plain data). Validate with [`ExosuitParams::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,8 +148,6 @@ pub struct ExosuitSpec {
     pub no_load_speed_rad_per_s: f64,
     /// ω_bw: closed-loop bandwidth of the velocity loop, rad/s (*chosen* 60).
     pub velocity_bandwidth_rad_per_s: f64,
-    /// r_p: pulley radius, m (35 mm pulley: 0.0175).
-    pub pulley_radius_m: f64,
     /// k: lumped cable + harness stiffness, N/m (*chosen* 1e4).
     pub cable_stiffness_n_per_m: f64,
     /// c: cable damping (only while taut), N·s/m (*chosen* 50).
@@ -79,14 +158,8 @@ pub struct ExosuitSpec {
     pub sheath_wrap_rad: f64,
     /// v_ε: sliding-speed scale of the smoothed friction sign, m/s (*chosen* 0.005).
     pub sheath_slip_speed_m_per_s: f64,
-    /// d_p: proximal anchor distance from the elbow along the upper arm, m (*chosen* 0.15).
-    pub anchor_proximal_m: f64,
-    /// h_p: proximal anchor offset, anterior of the upper-arm axis, m (*chosen* 0.04).
-    pub anchor_proximal_offset_m: f64,
-    /// d_d: distal anchor distance from the elbow along the forearm, m (*chosen* 0.12).
-    pub anchor_distal_m: f64,
-    /// h_d: distal anchor offset, anterior of the forearm axis, m (*chosen* 0.04).
-    pub anchor_distal_offset_m: f64,
+    /// Anchors and pulley of the cable (E-Eq 2.4).
+    pub cable: CableGeometry,
     /// Load-cell full scale, N (ZNLBM-1, 20 kg: 196.1 N). Readings saturate at ± this.
     pub load_cell_range_n: f64,
     /// Load-cell noise standard deviation, N (*chosen* 0.2).
@@ -106,16 +179,12 @@ impl Default for ExosuitSpec {
             rated_torque_nm: 3.0,
             no_load_speed_rad_per_s: 80.0 * 24.0 / 6.0 * core::f64::consts::TAU / 60.0,
             velocity_bandwidth_rad_per_s: 60.0,
-            pulley_radius_m: 0.0175,
             cable_stiffness_n_per_m: 1.0e4,
             cable_damping_n_s_per_m: 50.0,
             sheath_friction_coeff: 0.1,
             sheath_wrap_rad: core::f64::consts::PI,
             sheath_slip_speed_m_per_s: 0.005,
-            anchor_proximal_m: 0.15,
-            anchor_proximal_offset_m: 0.04,
-            anchor_distal_m: 0.12,
-            anchor_distal_offset_m: 0.04,
+            cable: CableGeometry::default(),
             load_cell_range_n: 20.0 * 9.80665,
             load_cell_noise_n: 0.2,
             substeps: 1,
@@ -158,16 +227,13 @@ impl ExosuitParams {
         in_range("exosuit.rated_torque_nm", spec.rated_torque_nm, 0.0, spec.peak_torque_nm, "in [0, peak_torque_nm] N m")?;
         positive("exosuit.no_load_speed_rad_per_s", spec.no_load_speed_rad_per_s, "> 0 rad/s")?;
         positive("exosuit.velocity_bandwidth_rad_per_s", spec.velocity_bandwidth_rad_per_s, "> 0 rad/s")?;
-        in_range("exosuit.pulley_radius_m", spec.pulley_radius_m, 1e-3, 0.2, "in [0.001, 0.2] m")?;
         positive("exosuit.cable_stiffness_n_per_m", spec.cable_stiffness_n_per_m, "> 0 N/m")?;
         non_negative("exosuit.cable_damping_n_s_per_m", spec.cable_damping_n_s_per_m, ">= 0 N s/m")?;
         in_range("exosuit.sheath_friction_coeff", spec.sheath_friction_coeff, 0.0, 1.0, "in [0, 1]")?;
         in_range("exosuit.sheath_wrap_rad", spec.sheath_wrap_rad, 0.0, 4.0 * core::f64::consts::PI, "in [0, 4 pi] rad")?;
         positive("exosuit.sheath_slip_speed_m_per_s", spec.sheath_slip_speed_m_per_s, "> 0 m/s")?;
-        in_range("exosuit.anchor_proximal_m", spec.anchor_proximal_m, 0.01, 0.5, "in [0.01, 0.5] m")?;
-        in_range("exosuit.anchor_proximal_offset_m", spec.anchor_proximal_offset_m, 0.0, 0.2, "in [0, 0.2] m")?;
-        in_range("exosuit.anchor_distal_m", spec.anchor_distal_m, 0.01, 0.5, "in [0.01, 0.5] m")?;
-        in_range("exosuit.anchor_distal_offset_m", spec.anchor_distal_offset_m, 0.0, 0.2, "in [0, 0.2] m")?;
+        spec.cable.validate(["exosuit.anchor_proximal_m", "exosuit.anchor_proximal_offset_m", "exosuit.anchor_distal_m",
+                             "exosuit.anchor_distal_offset_m", "exosuit.pulley_radius_m"])?;
         positive("exosuit.load_cell_range_n", spec.load_cell_range_n, "> 0 N")?;
         non_negative("exosuit.load_cell_noise_n", spec.load_cell_noise_n, ">= 0 N")?;
         in_range("exosuit.substeps", spec.substeps as f64, 1.0, 1000.0, "an integer in [1, 1000]")?;
@@ -176,7 +242,7 @@ impl ExosuitParams {
         let ki = spec.output_damping_nm_s_per_rad * spec.velocity_bandwidth_rad_per_s;
         let inv_inertia = 1.0 / j;
         let friction_exponent = spec.sheath_friction_coeff * spec.sheath_wrap_rad;
-        let slip_gain = spec.pulley_radius_m / spec.sheath_slip_speed_m_per_s;
+        let slip_gain = spec.cable.pulley_radius_m / spec.sheath_slip_speed_m_per_s;
         let inv_no_load_speed = 1.0 / spec.no_load_speed_rad_per_s;
         Ok(Self { spec, inertia_kg_m2: j, kp, ki, inv_inertia, friction_exponent, slip_gain, inv_no_load_speed })
     }
@@ -196,68 +262,9 @@ impl ExosuitParams {
         (self.kp, self.ki)
     }
 
-    /// Proximal and distal anchor positions (m) in the upper-arm frame for elbow angle θ.
-    pub fn anchors(&self, theta_rad: f64) -> ([f64; 2], [f64; 2]) {
-        self.anchors_sc(crate::math::sin(theta_rad), crate::math::cos(theta_rad))
-    }
-
-    /// [`Self::anchors`] from (sin θ, cos θ).
-    #[inline]
-    pub fn anchors_sc(&self, sn: f64, cs: f64) -> ([f64; 2], [f64; 2]) {
-        let s = &self.spec;
-        let prox = [s.anchor_proximal_offset_m, s.anchor_proximal_m];
-        let dist = [
-            s.anchor_distal_m * sn + s.anchor_distal_offset_m * cs,
-            -s.anchor_distal_m * cs + s.anchor_distal_offset_m * sn,
-        ];
-        (prox, dist)
-    }
-
-    /// L(θ): straight cable length between the anchors, m.
-    pub fn cable_length_m(&self, theta_rad: f64) -> f64 {
-        self.geometry(theta_rad).0
-    }
-
-    /// (L(θ), P(θ)) from one evaluation of the anchor geometry, m.
-    pub fn geometry(&self, theta_rad: f64) -> (f64, f64) {
-        self.geometry_sc(crate::math::sin(theta_rad), crate::math::cos(theta_rad))
-    }
-
-    /// [`Self::geometry`] from (sin θ, cos θ).
-    #[inline]
-    pub fn geometry_sc(&self, sn: f64, cs: f64) -> (f64, f64) {
-        let (p, d) = self.anchors_sc(sn, cs);
-        let (ux, uy) = (p[0] - d[0], p[1] - d[1]);
-        let l = crate::math::sqrt(ux * ux + uy * uy);
-        let arm = if l < 1e-9 { 0.0 } else { (d[0] * uy - d[1] * ux) / l };
-        (l, arm)
-    }
-
-    /// [`Self::geometry_sc`] that takes NaN (sin θ, cos θ) — those of a non-finite angle — as
-    /// θ = 0 (what [`step`] does with such an angle). The NaN test costs nothing on the usual
-    /// path: it sits behind the degenerate-length test (`l ≥ 1e-9` is false for NaN).
-    #[inline(always)]
-    pub fn geometry_or_rest_sc(&self, sn: f64, cs: f64) -> (f64, f64) {
-        let (p, d) = self.anchors_sc(sn, cs);
-        let (ux, uy) = (p[0] - d[0], p[1] - d[1]);
-        let l = crate::math::sqrt(ux * ux + uy * uy);
-        if l >= 1e-9 {
-            (l, (d[0] * uy - d[1] * ux) / l)
-        } else if l.is_nan() {
-            cold_path();
-            self.geometry_sc(0.0, 1.0)
-        } else {
-            (l, 0.0)
-        }
-    }
-
-    /// P(θ): moment arm of the cable about the elbow (E-Eq 2.4), m; positive = tension flexes.
-    /// Perpendicular distance from the elbow to the cable line, signed; equals −dL/dθ. With the
-    /// straight-line model P turns negative only if the anchors are placed so that the cable line
-    /// passes behind the elbow at extreme flexion (not with the defaults, P(145°) = 0.019 m; a real
-    /// cable would then wrap over the soft tissue) — keep the anchors such that P > 0 over the range.
-    pub fn moment_arm_m(&self, theta_rad: f64) -> f64 {
-        self.geometry(theta_rad).1
+    /// The cable's anchors and pulley.
+    pub fn cable(&self) -> &CableGeometry {
+        &self.spec.cable
     }
 
     /// Peak motor torque available at output speed ω when motoring in direction `sign(τ)`, N·m.
@@ -271,7 +278,7 @@ impl ExosuitParams {
     }
 
     /// Torque limit while motoring at output speed ω: `τ_peak max(0, 1 − |ω|/ω_0)`, N·m.
-    #[inline(always)]
+    #[inline]
     fn motoring_limit_nm(&self, speed_rad_per_s: f64) -> f64 {
         self.spec.peak_torque_nm * (1.0 - crate::math::fabs(speed_rad_per_s) * self.inv_no_load_speed).max(0.0)
     }
@@ -305,7 +312,7 @@ impl ExosuitState {
         Self {
             motor_angle_rad: 0.0,
             motor_speed_rad_per_s: 0.0,
-            cable_offset_m: params.cable_length_m(theta_rad) - pre / params.spec.cable_stiffness_n_per_m,
+            cable_offset_m: params.spec.cable.length_m(theta_rad) - pre / params.spec.cable_stiffness_n_per_m,
             integrator_rad: 0.0,
             rng: Rng::new(seed),
             gauss: Gauss::new(),
@@ -316,16 +323,22 @@ impl ExosuitState {
 }
 
 /// Inputs for one step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExosuitInput {
     /// ω_r: commanded output-shaft speed (from the PID admittance, E-Eq 2.5), rad/s; clamped to ±ω_0.
     pub speed_ref_rad_per_s: f64,
     /// Motor driver enabled (false: zero torque, back-drivable; the FES condition's "motor off").
     pub enabled: bool,
-    /// θ: current elbow angle, rad.
-    pub theta_rad: f64,
+    /// θ with its sine and cosine: the elbow angle, rad (the loop's kinematics of this tick).
+    pub angle: ElbowAngle,
     /// θ̇: current elbow velocity, rad/s.
     pub theta_dot_rad_per_s: f64,
+}
+
+impl Default for ExosuitInput {
+    fn default() -> Self {
+        Self { speed_ref_rad_per_s: 0.0, enabled: false, angle: ElbowAngle::new(0.0), theta_dot_rad_per_s: 0.0 }
+    }
 }
 
 /// Outputs of one step (values at the start of the step, held over it).
@@ -364,42 +377,8 @@ pub fn cable_tension_n(params: &ExosuitParams, stretch_m: f64, stretch_rate_m_pe
 }
 
 
-/// `x.clamp(-lim, lim)` for `lim ≥ 0` without `f64::clamp`'s run-time `min <= max` assertion
-/// (the same two comparisons in the same order, so the same result bit for bit, NaN included).
-#[inline(always)]
-fn clamp_sym(x: f64, lim: f64) -> f64 {
-    let mut y = x;
-    if y < -lim {
-        y = -lim;
-    }
-    if y > lim {
-        y = lim;
-    }
-    y
-}
-
-/// The speed command the drive accepts: `w.clamp(−ω_0, ω_0)` if finite, else 0 (`w0 > 0`) — as
-/// comparisons, two on the usual in-range path instead of a finiteness test and a clamp (the same
-/// value for every input, NaN and ±∞ included).
-#[inline(always)]
-fn speed_command(w: f64, w0: f64) -> f64 {
-    if w >= -w0 {
-        if w <= w0 {
-            w
-        } else if w < f64::INFINITY {
-            w0
-        } else {
-            0.0
-        }
-    } else if w > f64::NEG_INFINITY {
-        -w0
-    } else {
-        0.0 // −∞ or NaN
-    }
-}
-
 /// Motor-side tension (N) from arm-side tension T for output speed ω (capstan law, smoothed sign).
-#[inline(always)] // once per exosuit sub-step (every tick)
+#[inline]
 pub fn motor_side_tension_n(params: &ExosuitParams, tension_n: f64, speed_rad_per_s: f64) -> f64 {
     if tension_n == 0.0 {
         return tension_n; // slack or detached cable: nothing to scale (skips tanh and exp)
@@ -411,118 +390,85 @@ pub fn motor_side_tension_n(params: &ExosuitParams, tension_n: f64, speed_rad_pe
     tension_n * crate::math::exp(params.friction_exponent * slip)
 }
 
-/// Advance motor and cable by `dt_s`. Allocation-free. Non-finite inputs are replaced by safe
-/// values (speed command 0, angle/velocity 0 for the geometry) so the plant stays finite.
-pub fn step(params: &ExosuitParams, state: &mut ExosuitState, input: &ExosuitInput, dt_s: f64) -> ExosuitOutput {
-    let theta = if input.theta_rad.is_finite() { input.theta_rad } else { 0.0 };
-    step_sc(params, state, input, dt_s, crate::math::sincos(theta))
-}
-
-/// [`step`] with (sin θ, cos θ) of the input angle supplied by the caller (a loop that already has
-/// them for the arm saves the evaluation). They must be those of `input.theta_rad`; NaN ones (of a
-/// non-finite angle, as `elementary::sin_cos` gives) are taken as those of 0, like [`step`] does.
+/// One motor/cable sub-step of length `h` at cable path `path` and elbow velocity `theta_dot`
+/// (see the model in the module docs). Returns (τ_motor, T_arm, T_motor-side, stretch) at its start.
 #[inline]
-pub fn step_sc(params: &ExosuitParams, state: &mut ExosuitState, input: &ExosuitInput, dt_s: f64,
-               sin_cos: (f64, f64)) -> ExosuitOutput {
-    step_geometry(params, state, input, dt_s, params.geometry_or_rest_sc(sin_cos.0, sin_cos.1))
+fn substep(params: &ExosuitParams, state: &mut ExosuitState, enabled: bool, w_ref: f64, path: CablePath, theta_dot: f64,
+           h: f64) -> (f64, f64, f64, f64) {
+    let s = &params.spec;
+    let r_p = s.cable.pulley_radius_m;
+    let w = state.motor_speed_rad_per_s;
+    let stretch = path.length_m + r_p * state.motor_angle_rad - state.cable_offset_m;
+    // dL/dt = −P θ̇ (P = −dL/dθ)
+    let stretch_rate = -path.moment_arm_m * theta_dot + r_p * w;
+    let t_arm = if state.cable_detached { 0.0 } else { cable_tension_n(params, stretch, stretch_rate) };
+    let t_mot = motor_side_tension_n(params, t_arm, w);
+    // velocity loop (PI, conditional integration as anti-windup)
+    let err = w_ref - w;
+    let tau = if enabled {
+        let raw = params.kp * err + params.ki * state.integrator_rad;
+        // motoring (τ ω > 0 with τ's sign taken as sign(raw), as `torque_limit_nm`): the
+        // torque–speed line limits the torque, else the peak
+        let motoring = if raw >= 0.0 { w > 0.0 } else { w < 0.0 };
+        let lim = if motoring { params.motoring_limit_nm(w) } else { s.peak_torque_nm };
+        let sat = raw.clamp(-lim, lim);
+        if sat == raw || raw * err < 0.0 {
+            state.integrator_rad += h * err;
+        }
+        sat
+    } else {
+        state.integrator_rad = 0.0;
+        0.0
+    };
+    let acc = (tau - s.output_damping_nm_s_per_rad * w - r_p * t_mot) * params.inv_inertia;
+    state.motor_speed_rad_per_s = w + h * acc;
+    state.motor_angle_rad += h * state.motor_speed_rad_per_s;
+    (tau, t_arm, t_mot, stretch)
 }
 
-/// [`step_sc`] with the geometry (L, P) of the input angle supplied by the caller, as
-/// [`ExosuitParams::geometry_or_rest_sc`] gives it (a loop that shares it with the controller).
-#[inline(always)]
-pub fn step_geometry(params: &ExosuitParams, state: &mut ExosuitState, input: &ExosuitInput, dt_s: f64,
-                     geometry: (f64, f64)) -> ExosuitOutput {
+/// Advance motor and cable by `dt_s`. Allocation-free. Non-finite inputs are replaced by safe
+/// values (speed command 0, angle 0 for the cable path, velocity 0) so the plant stays finite.
+#[inline]
+pub fn step(params: &ExosuitParams, state: &mut ExosuitState, input: &ExosuitInput, dt_s: f64) -> ExosuitOutput {
     let s = &params.spec;
-    let (l, p) = geometry;
-    let n = s.substeps.max(1);
-    let mut out = ExosuitOutput { moment_arm_m: p, ..Default::default() };
-    if state.cable_detached && !input.enabled && n == 1 && state.motor_speed_rad_per_s.to_bits() == 0 {
-        // Parked (the FES condition: cable detached, drive off, motor at rest at +0): the
-        // sub-step below then computes exact zeros — T = 0, τ = 0, ω̇ = ((0 − b·0) − r_p·0)/J = +0
-        // — so only the stretch, the new (still +0) speed, the angle update and the load cell
-        // remain; bit for bit the general path (`parked_equals_the_general_step` checks it).
-        out.stretch_m = l + s.pulley_radius_m * state.motor_angle_rad - state.cable_offset_m;
-        state.integrator_rad = 0.0;
-        state.motor_speed_rad_per_s = 0.0 + dt_s * 0.0;
-        state.motor_angle_rad += dt_s * state.motor_speed_rad_per_s;
-        out.slack = true;
-        out.elbow_torque_nm = 0.0 * p;
-        out.motor_speed_rad_per_s = state.motor_speed_rad_per_s;
-        out.motor_power_w = 0.0 * out.motor_speed_rad_per_s;
-        out.load_cell_n = load_cell_reading(params, state, 0.0);
-        return out;
-    }
+    let angle = if input.angle.theta_rad.is_finite() { input.angle } else { ElbowAngle::new(0.0) };
+    let path = s.cable.path(&angle);
     let theta_dot = if input.theta_dot_rad_per_s.is_finite() { input.theta_dot_rad_per_s } else { 0.0 };
-    let w_ref = speed_command(input.speed_ref_rad_per_s, s.no_load_speed_rad_per_s);
-    // one motor/cable sub-step of length h; returns (τ_motor, T_arm, T_motor-side, stretch)
-    // (a function, not a closure, so that it can be forced inline: LLVM kept the closure out of
-    // line, a call per tick)
-    #[inline(always)]
-    fn substep(params: &ExosuitParams, state: &mut ExosuitState, enabled: bool, w_ref: f64, l: f64, p: f64,
-               theta_dot: f64, h: f64) -> (f64, f64, f64, f64) {
-        let s = &params.spec;
-        let w = state.motor_speed_rad_per_s;
-        let stretch = l + s.pulley_radius_m * state.motor_angle_rad - state.cable_offset_m;
-        // dL/dt = −P θ̇ (P = −dL/dθ)
-        let stretch_rate = -p * theta_dot + s.pulley_radius_m * w;
-        let t_arm = if state.cable_detached { 0.0 } else { cable_tension_n(params, stretch, stretch_rate) };
-        let t_mot = motor_side_tension_n(params, t_arm, w);
-        // velocity loop (PI, conditional integration as anti-windup)
-        let err = w_ref - w;
-        let tau = if enabled {
-            let raw = params.kp * err + params.ki * state.integrator_rad;
-            // motoring (τ ω > 0 with τ's sign taken as sign(raw), as `torque_limit_nm`): the
-            // torque–speed line limits the torque, else the peak
-            let motoring = if raw >= 0.0 { w > 0.0 } else { w < 0.0 };
-            let lim = if motoring { params.motoring_limit_nm(w) } else { s.peak_torque_nm };
-            let sat = clamp_sym(raw, lim);
-            if sat == raw || raw * err < 0.0 {
-                state.integrator_rad += h * err;
-            }
-            sat
-        } else {
-            state.integrator_rad = 0.0;
-            0.0
-        };
-        let acc = (tau - s.output_damping_nm_s_per_rad * w - s.pulley_radius_m * t_mot) * params.inv_inertia;
-        state.motor_speed_rad_per_s = w + h * acc;
-        state.motor_angle_rad += h * state.motor_speed_rad_per_s;
-        (tau, t_arm, t_mot, stretch)
-    }
-    let substep = |state: &mut ExosuitState, h: f64| substep(params, state, input.enabled, w_ref, l, p, theta_dot, h);
+    // the drive accepts a finite speed command within ±ω_0, else 0
+    let w0 = s.no_load_speed_rad_per_s;
+    let w_ref = if input.speed_ref_rad_per_s.is_finite() { input.speed_ref_rad_per_s.clamp(-w0, w0) } else { 0.0 };
+    let n = s.substeps.max(1);
+    let h = dt_s / n as f64;
     // the outputs are those of the first sub-step (the tensions acting over the arm's step)
-    let (tau0, t_arm_first, t_mot_first, stretch0) = if n == 1 { substep(state, dt_s) } else { substep(state, dt_s / n as f64) };
+    let (tau0, t_arm, t_mot, stretch) = substep(params, state, input.enabled, w_ref, path, theta_dot, h);
     let mut tau_sum = tau0;
-    if n > 1 {
-        let h = dt_s / n as f64;
-        for _ in 1..n {
-            tau_sum += substep(state, h).0;
-        }
+    for _ in 1..n {
+        tau_sum += substep(params, state, input.enabled, w_ref, path, theta_dot, h).0;
     }
-    out.stretch_m = stretch0;
-    out.slack = stretch0 <= 0.0 || state.cable_detached;
-    out.tension_n = t_arm_first;
-    out.tension_motor_side_n = t_mot_first;
-    out.elbow_torque_nm = t_arm_first * p;
-    out.motor_torque_nm = if n == 1 { tau_sum } else { tau_sum / n as f64 };
-    out.motor_speed_rad_per_s = state.motor_speed_rad_per_s;
-    out.motor_power_w = out.motor_torque_nm * out.motor_speed_rad_per_s;
-    out.load_cell_n = load_cell_reading(params, state, t_arm_first);
-    out
+    let motor_torque_nm = tau_sum / n as f64;
+    ExosuitOutput {
+        tension_n: t_arm,
+        tension_motor_side_n: t_mot,
+        load_cell_n: load_cell_reading(params, state, t_arm),
+        moment_arm_m: path.moment_arm_m,
+        elbow_torque_nm: t_arm * path.moment_arm_m,
+        motor_torque_nm,
+        motor_speed_rad_per_s: state.motor_speed_rad_per_s,
+        motor_power_w: motor_torque_nm * state.motor_speed_rad_per_s,
+        stretch_m: stretch,
+        slack: stretch <= 0.0 || state.cable_detached,
+    }
 }
 
 /// Load-cell reading (N) for arm-side tension `tension_n`: noisy and saturated, or stuck.
-#[inline(always)]
+#[inline]
 fn load_cell_reading(params: &ExosuitParams, state: &mut ExosuitState, tension_n: f64) -> f64 {
     let s = &params.spec;
     match state.load_cell_stuck_n {
-        Some(v) => {
-            cold_path();
-            v
-        }
+        Some(v) => v,
         None => {
             let noise = if s.load_cell_noise_n > 0.0 { s.load_cell_noise_n * state.gauss.next(&mut state.rng) } else { 0.0 };
-            clamp_sym(tension_n + noise, s.load_cell_range_n)
+            (tension_n + noise).clamp(-s.load_cell_range_n, s.load_cell_range_n)
         }
     }
 }
@@ -532,70 +478,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn speed_command_and_clamp_sym_are_the_std_forms() {
-        let w0 = ExosuitSpec::default().no_load_speed_rad_per_s;
-        for w in [0.0, -0.0, 1.0, -1.0, w0, -w0, w0 * 1.0000001, -w0 * 1.0000001, 1e300, -1e300, f64::INFINITY,
-                  f64::NEG_INFINITY, f64::NAN, f64::MIN_POSITIVE, -f64::MIN_POSITIVE] {
-            let truth = if w.is_finite() { w.clamp(-w0, w0) } else { 0.0 };
-            assert_eq!(speed_command(w, w0).to_bits(), truth.to_bits(), "w {w}");
-            for lim in [0.0, 1.0, w0] {
-                assert_eq!(clamp_sym(w, lim).to_bits(), w.clamp(-lim, lim).to_bits(), "w {w} lim {lim}");
-            }
-        }
-    }
-
-    #[test]
-    fn nan_sin_cos_is_the_rest_geometry() {
-        let p = ExosuitParams::default();
-        let (l0, p0) = p.geometry_sc(0.0, 1.0);
-        assert_eq!(p.geometry_or_rest_sc(f64::NAN, f64::NAN), (l0, p0));
-        for th in [0.0, 0.4, 1.3, 2.5] {
-            let (s, c) = (crate::math::sin(th), crate::math::cos(th));
-            assert_eq!(p.geometry_or_rest_sc(s, c), p.geometry_sc(s, c));
-        }
-        // a NaN angle through step_sc with NaN (sin, cos) equals step, which uses θ = 0
-        let mut a = ExosuitState::new(&p, 0.5, 2.0, 4);
-        let mut b = a;
-        let inp = ExosuitInput { speed_ref_rad_per_s: 1.0, enabled: true, theta_rad: f64::NAN, theta_dot_rad_per_s: 0.2 };
-        let oa = step_sc(&p, &mut a, &inp, 1e-3, (f64::NAN, f64::NAN));
-        let ob = step(&p, &mut b, &inp, 1e-3);
-        assert_eq!(std::format!("{oa:?} {a:?}"), std::format!("{ob:?} {b:?}"));
-    }
-
-    #[test]
-    fn parked_equals_the_general_step() {
-        // motor speed −0 takes the general path, +0 the parked one: the same states and outputs
-        let p = ExosuitParams::default();
-        for (theta, pre, speed_ref, angle) in [(0.3, 0.0, 3.0, 0.0), (1.2, 2.0, -40.0, 0.25), (f64::NAN, 1.0, f64::NAN, -0.0)] {
-            let mut parked = ExosuitState::new(&p, 0.3, pre, 9);
-            parked.cable_detached = true;
-            parked.motor_angle_rad = angle;
-            parked.integrator_rad = 0.7;
-            let mut general = parked;
-            general.motor_speed_rad_per_s = -0.0;
-            let inp = ExosuitInput { speed_ref_rad_per_s: speed_ref, enabled: false, theta_rad: theta, theta_dot_rad_per_s: 1.5 };
-            for _ in 0..3 {
-                let a = step(&p, &mut parked, &inp, 1e-3);
-                let b = step(&p, &mut general, &inp, 1e-3);
-                assert_eq!(std::format!("{a:?}"), std::format!("{b:?}"));
-                assert_eq!(std::format!("{parked:?}"), std::format!("{general:?}"));
-                general.motor_speed_rad_per_s = -0.0; // keep the general path
-                parked.motor_speed_rad_per_s = 0.0;
-            }
-        }
-    }
-
-    #[test]
     fn moment_arm_is_minus_dl_dtheta() {
         let p = ExosuitParams::default();
         for k in 0..=25 {
             let th = k as f64 * 0.1;
             let h = 1e-6;
-            let fd = -(p.cable_length_m(th + h) - p.cable_length_m(th - h)) / (2.0 * h);
-            assert!((fd - p.moment_arm_m(th)).abs() < 1e-7, "theta {th}: {fd} vs {}", p.moment_arm_m(th));
+            let fd = -(p.cable().length_m(th + h) - p.cable().length_m(th - h)) / (2.0 * h);
+            assert!((fd - p.cable().moment_arm_m(th)).abs() < 1e-7, "theta {th}: {fd} vs {}", p.cable().moment_arm_m(th));
         }
         // straight arm: the cable runs parallel to the arm at the anchor offset
-        assert!((p.moment_arm_m(0.0) - 0.04).abs() < 1e-12);
+        assert!((p.cable().moment_arm_m(0.0) - 0.04).abs() < 1e-12);
     }
 
     #[test]
@@ -604,7 +496,7 @@ mod tests {
         let mut st = ExosuitState::new(&p, 0.3, 0.0, 1);
         st.cable_detached = true; // unloaded
         let dt = 1e-3;
-        let inp = ExosuitInput { speed_ref_rad_per_s: 5.0, enabled: true, theta_rad: 0.3, theta_dot_rad_per_s: 0.0 };
+        let inp = ExosuitInput { speed_ref_rad_per_s: 5.0, enabled: true, angle: ElbowAngle::new(0.3), theta_dot_rad_per_s: 0.0 };
         let wbw = p.spec().velocity_bandwidth_rad_per_s;
         let j = p.output_inertia_kg_m2();
         let b = p.spec().output_damping_nm_s_per_rad;
@@ -633,7 +525,7 @@ mod tests {
         let mut theta = 0.2;
         let mut slack_seen = false;
         for _ in 0..1000 {
-            let inp = ExosuitInput { speed_ref_rad_per_s: 0.0, enabled: true, theta_rad: theta, theta_dot_rad_per_s: 2.0 };
+            let inp = ExosuitInput { speed_ref_rad_per_s: 0.0, enabled: true, angle: ElbowAngle::new(theta), theta_dot_rad_per_s: 2.0 };
             let out = step(&p, &mut st, &inp, 1e-3);
             assert!(out.tension_n >= 0.0 && out.tension_motor_side_n >= 0.0);
             slack_seen |= out.slack && out.tension_n == 0.0;
@@ -650,19 +542,20 @@ mod tests {
         let ap = ArmParams::from_anthropometry(110.0, 1.91).unwrap();
         let p = ExosuitParams::default();
         let mut arm_st = ArmState::at_rest(1.5);
-        let mut st = ExosuitState::new(&p, 1.5, ap.gravity_torque(1.5) / p.moment_arm_m(1.5), 2);
+        let mut st = ExosuitState::new(&p, 1.5, ap.gravity_torque(1.5) / p.cable().moment_arm_m(1.5), 2);
         let mut max_speed: f64 = 0.0;
         for k in 0..10_000 {
             let tau_ref = ap.gravity_torque(arm_st.theta_rad);
-            let tau_meas = p.moment_arm_m(arm_st.theta_rad) * st_tension(&p, &st, &arm_st);
+            let tau_meas = p.cable().moment_arm_m(arm_st.theta_rad) * st_tension(&p, &st, &arm_st);
             let inp = ExosuitInput {
                 speed_ref_rad_per_s: 1.0 * (tau_ref - tau_meas),
                 enabled: true,
-                theta_rad: arm_st.theta_rad,
+                angle: ElbowAngle::new(arm_st.theta_rad),
                 theta_dot_rad_per_s: arm_st.theta_dot_rad_per_s,
             };
             let out = step(&p, &mut st, &inp, 1e-3);
-            arm::step(&ap, &mut arm_st, &ArmInput { exo_torque_nm: out.elbow_torque_nm, ..Default::default() }, 1e-3);
+            let angle = ElbowAngle::new(arm_st.theta_rad);
+            arm::step(&ap, &mut arm_st, &angle, &ArmInput { exo_torque_nm: out.elbow_torque_nm, ..Default::default() }, 1e-3);
             assert!(out.motor_torque_nm.abs() <= p.spec().peak_torque_nm);
             if k > 5000 {
                 max_speed = max_speed.max(arm_st.theta_dot_rad_per_s.abs());
@@ -672,13 +565,13 @@ mod tests {
         // and the cable carries the gravity torque at the final angle
         assert!((arm_st.theta_rad - 1.5).abs() < 0.3, "theta {}", arm_st.theta_rad);
         assert!(max_speed < 0.02, "residual speed {max_speed}");
-        let tau_meas = p.moment_arm_m(arm_st.theta_rad) * st_tension(&p, &st, &arm_st);
+        let tau_meas = p.cable().moment_arm_m(arm_st.theta_rad) * st_tension(&p, &st, &arm_st);
         let tau_g = ap.gravity_torque(arm_st.theta_rad);
         assert!((tau_meas - tau_g).abs() < 0.02 * tau_g, "{tau_meas} vs {tau_g}");
     }
 
     fn st_tension(p: &ExosuitParams, st: &ExosuitState, a: &crate::elbow::arm::ArmState) -> f64 {
-        let stretch = p.cable_length_m(a.theta_rad) + p.spec().pulley_radius_m * st.motor_angle_rad - st.cable_offset_m;
+        let stretch = p.cable().length_m(a.theta_rad) + p.cable().pulley_radius_m * st.motor_angle_rad - st.cable_offset_m;
         cable_tension_n(p, stretch, 0.0)
     }
 }

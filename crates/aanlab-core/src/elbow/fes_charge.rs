@@ -15,10 +15,11 @@
 //! The calibration sweep ([`CalibrationSweep`]) is the device side of E-Sec 2.2.5: with the
 //! exosuit off it outputs the PW schedule 20, 40, …, 500 µs (one stimulation train per level,
 //! each started from rest) and collects, per level, the elbow torque estimated by the Dynamic Arm
-//! Module (E-Eq 2.2) from the arm kinematics. The fit of a, b, c lives in Python
-//! (`aanlab.elbow.calibration`, SciPy `curve_fit`).
+//! Module (E-Eq 2.2) from the arm kinematics; [`fit_fes_curve`] fits a, b, c of E-Eq 2.6 to them
+//! (the reference fit is SciPy `curve_fit` in `aanlab.elbow.calibration`).
 // `!(x > 0.0)` is deliberately true for NaN: non-finite inputs take the safe branch.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+use crate::elbow::arm::{ArmSegment, ElbowAngle};
 use crate::error::{in_range, positive, ParamError};
 
 /// Hard upper bound of every pulse width this crate commands (µs): the thesis' maximum PW
@@ -26,22 +27,9 @@ use crate::error::{in_range, positive, ParamError};
 pub const PW_LIMIT_US: f64 = 500.0;
 
 /// Clamp a pulse width to [0, [`PW_LIMIT_US`]] µs; non-finite → 0 (stimulation off).
-///
-/// Exactly `if pw.is_finite() { pw.clamp(0.0, PW_LIMIT_US) } else { 0.0 }` (−0 stays −0), in two
-/// comparisons on the usual in-range path (it runs twice per control tick).
 #[inline]
 pub fn clamp_pw_us(pw_us: f64) -> f64 {
-    if pw_us >= 0.0 {
-        if pw_us <= PW_LIMIT_US {
-            pw_us
-        } else if pw_us < f64::INFINITY {
-            PW_LIMIT_US
-        } else {
-            0.0
-        }
-    } else {
-        0.0 // negative, −∞ or NaN
-    }
+    if pw_us.is_finite() { pw_us.clamp(0.0, PW_LIMIT_US) } else { 0.0 }
 }
 
 /// The subject-specific PW–torque curve of E-Eq 2.6 with its inverse (E-Eq 2.7/2.8).
@@ -170,33 +158,23 @@ pub struct CalibrationParams {
     /// Window at the end of each train over which the steady-state torque is averaged (s).
     /// Chosen 0.5 s.
     pub settle_window_s: f64,
-    /// Dynamic Arm Module (E-Eq 2.2): forearm+hand mass (kg).
-    pub arm_mass_kg: f64,
-    /// Dynamic Arm Module: elbow-to-centre-of-mass distance l_c (m).
-    pub arm_lc_m: f64,
-    /// Dynamic Arm Module: moment of inertia about the elbow I (kg·m²).
-    pub arm_inertia_kgm2: f64,
-    /// Gravitational acceleration g (m/s²).
-    pub g_m_s2: f64,
+    /// The arm of the Dynamic Arm Module (E-Eq 2.2) that turns the kinematics into torque (the
+    /// session takes the subject's).
+    pub arm: ArmSegment,
 }
 
 impl Default for CalibrationParams {
-    /// Thesis schedule (20…500 µs, 20 µs steps); arm of the controller defaults
-    /// ([`crate::elbow::controller::ElbowControllerParams::default`]).
+    /// Thesis schedule (20…500 µs, 20 µs steps) at the 1-kHz control rate; the default arm.
     fn default() -> Self {
-        let c = crate::elbow::controller::ElbowControllerParams::default();
         Self {
-            dt_s: c.dt_s,
+            dt_s: 0.001,
             pw_start_us: 20.0,
             pw_step_us: 20.0,
             pw_end_us: 500.0,
             stim_s: 2.0,
             rest_s: 3.0,
             settle_window_s: 0.5,
-            arm_mass_kg: c.arm_mass_kg,
-            arm_lc_m: c.arm_lc_m,
-            arm_inertia_kgm2: c.arm_inertia_kgm2,
-            g_m_s2: c.g_m_s2,
+            arm: ArmSegment::default(),
         }
     }
 }
@@ -215,10 +193,7 @@ impl CalibrationParams {
         positive("calibration.stim_s", self.stim_s, "> 0 s")?;
         crate::error::non_negative("calibration.rest_s", self.rest_s, ">= 0 s")?;
         in_range("calibration.settle_window_s", self.settle_window_s, self.dt_s, self.stim_s, "dt … stim_s")?;
-        positive("calibration.arm_mass_kg", self.arm_mass_kg, "> 0 kg")?;
-        positive("calibration.arm_lc_m", self.arm_lc_m, "> 0 m")?;
-        positive("calibration.arm_inertia_kgm2", self.arm_inertia_kgm2, "> 0 kg·m²")?;
-        positive("calibration.g_m_s2", self.g_m_s2, "> 0 m/s²")?;
+        self.arm.validate(["calibration.arm_mass_kg", "calibration.arm_lc_m", "calibration.arm_inertia_kgm2", "calibration.g_m_s2"])?;
         Ok(self)
     }
 
@@ -326,15 +301,8 @@ impl CalibrationSweep {
     /// One control tick. Inputs: measured elbow angle θ (rad) and angular velocity θ̇ (rad/s).
     /// Output: the PW (µs) to stimulate with during the next tick (0 at rest and when done).
     /// The exosuit must be off (motor disabled) for the whole sweep (E-Sec 2.2.5).
-    pub fn step(&mut self, theta_rad: f64, theta_dot_rad_s: f64) -> f64 {
-        let sin = if theta_rad.is_finite() { crate::math::sin(theta_rad) } else { f64::NAN };
-        self.step_sin(theta_rad, theta_dot_rad_s, sin)
-    }
-
-    /// [`Self::step`] with `sin_theta = sin(theta_rad)` supplied by a caller that already has it
-    /// (the session's plant keeps sin θ of the arm angle).
     #[inline]
-    pub fn step_sin(&mut self, theta_rad: f64, theta_dot_rad_s: f64, sin_theta: f64) -> f64 {
+    pub fn step(&mut self, theta_rad: f64, theta_dot_rad_s: f64) -> f64 {
         let p = &self.params;
         let dt = p.dt_s;
         let theta_ddot = if self.has_prev && theta_dot_rad_s.is_finite() {
@@ -364,8 +332,10 @@ impl CalibrationSweep {
             }
             CalPhase::Stim => {
                 if theta_rad.is_finite() {
-                    let grav = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m * sin_theta;
-                    let dyn_tau = p.arm_inertia_kgm2 * theta_ddot + grav;
+                    // Dynamic Arm Module (E-Eq 2.2): its gravity term and the full torque
+                    let angle = ElbowAngle::new(theta_rad);
+                    let grav = p.arm.gravity_torque_nm(&angle);
+                    let dyn_tau = p.arm.inverse_dynamics_nm(&angle, theta_ddot);
                     if dyn_tau > self.max_tau {
                         self.max_tau = dyn_tau;
                     }
@@ -398,6 +368,136 @@ impl CalibrationSweep {
         }
         clamp_pw_us(p.level_pw_us(self.level))
     }
+}
+
+/// Fit E-Eq 2.6 `τ = a / (c + exp(−b PW))` to calibration points by Levenberg–Marquardt on
+/// (ln a, ln b, ln c) (so that a, b, c stay positive). Points with non-finite values are skipped.
+/// Returns `(a, b, c, rms residual)` or `None` when fewer than 4 points or no convergence.
+/// (The reference fit is SciPy `curve_fit` in `aanlab.elbow.calibration`; the tests compare.)
+pub fn fit_fes_curve(pw_us: &[f64], tau_nm: &[f64]) -> Option<(f64, f64, f64, f64)> {
+    let n = pw_us.len().min(tau_nm.len());
+    let ok = |i: usize| pw_us[i].is_finite() && tau_nm[i].is_finite();
+    let count = (0..n).filter(|&i| ok(i)).count();
+    if count < 4 {
+        return None;
+    }
+    // initial guess: saturation from the largest torque, half point where τ crosses half of it
+    let mut tmax = 0.0f64;
+    for i in 0..n {
+        if ok(i) && tau_nm[i] > tmax {
+            tmax = tau_nm[i];
+        }
+    }
+    if !(tmax > 1e-6) {
+        return None;
+    }
+    let mut pw_half = f64::NAN;
+    for i in 0..n {
+        if ok(i) && tau_nm[i] >= 0.5 * tmax {
+            pw_half = pw_us[i];
+            break;
+        }
+    }
+    if !(pw_half > 0.0) {
+        pw_half = 250.0;
+    }
+    let c0 = 0.01f64;
+    let b0 = crate::math::log(1.0 / c0) / pw_half;
+    let a0 = 1.02 * tmax * c0;
+    let mut x = [crate::math::log(a0), crate::math::log(b0), crate::math::log(c0)];
+    let cost = |x: &[f64; 3]| -> f64 {
+        let (a, b, c) = (crate::math::exp(x[0]), crate::math::exp(x[1]), crate::math::exp(x[2]));
+        let mut s = 0.0;
+        for i in 0..n {
+            if ok(i) {
+                let r = a / (c + crate::math::exp(-b * pw_us[i])) - tau_nm[i];
+                s += r * r;
+            }
+        }
+        s
+    };
+    let mut f = cost(&x);
+    let mut lambda = 1e-3;
+    for _ in 0..200 {
+        let (a, b, c) = (crate::math::exp(x[0]), crate::math::exp(x[1]), crate::math::exp(x[2]));
+        let mut jtj = [[0.0f64; 3]; 3];
+        let mut jtr = [0.0f64; 3];
+        for i in 0..n {
+            if !ok(i) {
+                continue;
+            }
+            let e = crate::math::exp(-b * pw_us[i]);
+            let d = c + e;
+            let model = a / d;
+            let r = model - tau_nm[i];
+            // derivatives w.r.t. ln a, ln b, ln c
+            let j = [model, a * e * pw_us[i] * b / (d * d), -a * c / (d * d)];
+            for p in 0..3 {
+                jtr[p] += j[p] * r;
+                for q in 0..3 {
+                    jtj[p][q] += j[p] * j[q];
+                }
+            }
+        }
+        let mut improved = false;
+        for _ in 0..20 {
+            let mut m = jtj;
+            for p in 0..3 {
+                m[p][p] += lambda * (jtj[p][p] + 1e-12);
+            }
+            let Some(dx) = solve3(m, [-jtr[0], -jtr[1], -jtr[2]]) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let xn = [x[0] + dx[0], x[1] + dx[1], x[2] + dx[2]];
+            let fn_ = cost(&xn);
+            if fn_.is_finite() && fn_ < f {
+                let rel = (f - fn_) / f.max(1e-300);
+                x = xn;
+                f = fn_;
+                lambda = (lambda * 0.3).max(1e-12);
+                improved = true;
+                if rel < 1e-12 {
+                    return finish(x, f, count);
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    finish(x, f, count)
+}
+
+fn finish(x: [f64; 3], f: f64, count: usize) -> Option<(f64, f64, f64, f64)> {
+    let (a, b, c) = (crate::math::exp(x[0]), crate::math::exp(x[1]), crate::math::exp(x[2]));
+    if a.is_finite() && b.is_finite() && c.is_finite() && f.is_finite() {
+        Some((a, b, c, crate::math::sqrt(f / count as f64)))
+    } else {
+        None
+    }
+}
+
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(&m);
+    if !(d.abs() > 1e-300) || !d.is_finite() {
+        return None;
+    }
+    let mut out = [0.0; 3];
+    for k in 0..3 {
+        let mut mk = m;
+        for i in 0..3 {
+            mk[i][k] = r[i];
+        }
+        out[k] = det(&mk) / d;
+    }
+    Some(out)
 }
 
 #[cfg(test)]
@@ -450,7 +550,7 @@ mod tests {
         let mut s = CalibrationSweep::new(p).unwrap();
         assert_eq!(p.n_levels(), 25);
         let truth = FesCurve::default();
-        let mgl = p.arm_mass_kg * p.g_m_s2 * p.arm_lc_m;
+        let mgl = p.arm.mass_kg * p.arm.gravity_m_per_s2 * p.arm.lc_m;
         let mut seen = [false; 25];
         let mut pw_prev = 0.0;
         let mut n = 0usize;
@@ -477,4 +577,18 @@ mod tests {
             assert!(l.n_samples > 0);
         }
     }
+    #[test]
+    fn fit_recovers_known_curve() {
+        let (a, b, c) = (0.04, 0.018, 0.012);
+        let mut pw = [0.0; 25];
+        let mut tau = [0.0; 25];
+        for i in 0..25 {
+            pw[i] = 20.0 * (i + 1) as f64;
+            tau[i] = a / (c + crate::math::exp(-b * pw[i]));
+        }
+        let (fa, fb, fc, rmse) = fit_fes_curve(&pw, &tau).unwrap();
+        assert!(rmse < 1e-8, "rmse {rmse}");
+        assert!((fa / a - 1.0).abs() < 1e-5 && (fb / b - 1.0).abs() < 1e-5 && (fc / c - 1.0).abs() < 1e-5, "{fa} {fb} {fc}");
+    }
+
 }

@@ -124,6 +124,7 @@ impl IntentionDetector {
     /// Feed one control tick. `emg` is the processed EMG, `valid` whether the stimulator currently
     /// delivers it (false while stimulating and ~3 s after). Invalid or non-finite samples reset
     /// the trigger state (not the baseline). Returns the intention on the tick it fires.
+    #[inline]
     pub fn step(&mut self, emg: f64, valid: bool, dt_s: f64) -> Option<Intention> {
         if !valid || !emg.is_finite() {
             self.above = false;

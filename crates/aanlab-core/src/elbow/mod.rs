@@ -16,7 +16,13 @@ pub mod controller;
 pub mod fes_charge;
 /// Intention detection: EMG thresholds E-Eq 2.1 with the downward-trend trigger.
 pub mod intention;
-/// The closed elbow loop (plant + subject + controller + stimulator) over the thesis protocol, with fault injection.
+/// The simulated elbow device (arm + FES biceps + exosuit + EMG + subject) behind `crate::device`.
+pub mod plant;
+/// The closed elbow loop (device + controller) over the thesis protocol, with fault injection.
 pub mod session;
+/// What a session records (ticks, repetitions, events) and the sinks that receive it.
+pub mod sinks;
+/// The study preset (`aanlab elbow study`): muscle, controller limits, calibration timing, seeds.
+pub mod study;
 /// Gaussian noise of the per-tick plant streams (ziggurat method).
 pub mod noise;

@@ -192,11 +192,6 @@ pub struct SubjectParams {
     emg: EmgParams,
     /// OU discretisation over [`TONE_UPDATE_S`]: (e^{-Δ/τ}, σ √(1 − e^{-2Δ/τ})), precomputed.
     ou_cached: (f64, f64),
-    /// Output of a relaxed subject (no attempt): activation `(u_tone + 0).clamp(0, 1)` and the
-    /// signed zero `f_attempt · 0 · τ_max` added to the tone torque — [`step`]'s general formulas
-    /// at zero extra activation, precomputed (bit for bit the same).
-    relaxed_activation: f64,
-    relaxed_extra_torque_nm: f64,
 }
 
 /// Update interval of the relaxed tone torque, s (*chosen*). The OU process (τ = 0.5 s) is advanced
@@ -206,13 +201,13 @@ pub struct SubjectParams {
 pub const TONE_UPDATE_S: f64 = 0.010;
 
 /// Voluntary activation at `extra` activation above the tone, clamped to [0, 1].
-#[inline(always)]
+#[inline]
 fn activation_of(s: &SubjectSpec, extra: f64) -> f64 {
     (s.tone_activation + extra).clamp(0.0, 1.0)
 }
 
 /// Attempt torque (N·m) added to the tone torque at `extra` activation.
-#[inline(always)]
+#[inline]
 fn extra_torque_of(s: &SubjectSpec, extra: f64) -> f64 {
     s.attempt_torque_fraction * extra * s.max_voluntary_torque_nm
 }
@@ -242,8 +237,7 @@ impl SubjectParams {
         positive("subject.attempt_rise_s", spec.attempt_rise_s, "> 0 s")?;
         non_negative("subject.attempt_hold_s", spec.attempt_hold_s, ">= 0 s")?;
         positive("subject.attempt_fall_s", spec.attempt_fall_s, "> 0 s")?;
-        let (relaxed_activation, relaxed_extra_torque_nm) = (activation_of(&spec, 0.0), extra_torque_of(&spec, 0.0));
-        Ok(Self { spec, arm, emg, ou_cached: ou_constants(&spec, TONE_UPDATE_S), relaxed_activation, relaxed_extra_torque_nm })
+        Ok(Self { spec, arm, emg, ou_cached: ou_constants(&spec, TONE_UPDATE_S) })
     }
 
     /// The validated values.
@@ -346,7 +340,7 @@ pub fn relax(state: &mut SubjectState) {
 }
 
 /// Advance the subject by `dt_s`. Allocation-free.
-#[inline(always)] // one call per loop tick
+#[inline]
 pub fn step(params: &SubjectParams, state: &mut SubjectState, dt_s: f64) -> SubjectOutput {
     let s = &params.spec;
     // OU relaxed torque: exact discretisation over the elapsed time, updated every TONE_UPDATE_S
@@ -358,6 +352,8 @@ pub fn step(params: &SubjectParams, state: &mut SubjectState, dt_s: f64) -> Subj
         state.tone_torque_nm = a * state.tone_torque_nm + b * state.gauss.next(&mut state.rng);
         state.tone_elapsed_s = 0.0;
     }
+    // activation above the tone: the attempt's profile (rise, hold, fall), 0 when relaxed
+    let mut extra = 0.0;
     if let SubjectMode::Attempt { level, elapsed_s, extra_activation } = state.mode {
         let t = elapsed_s + dt_s;
         let (r, h, f) = (s.attempt_rise_s, s.attempt_hold_s, s.attempt_fall_s);
@@ -373,20 +369,14 @@ pub fn step(params: &SubjectParams, state: &mut SubjectState, dt_s: f64) -> Subj
         if shape < 0.0 {
             state.mode = SubjectMode::Relaxed;
         } else {
-            let extra = extra_activation * shape;
+            extra = extra_activation * shape;
             state.mode = SubjectMode::Attempt { level, elapsed_s: t, extra_activation };
-            return SubjectOutput {
-                activation: activation_of(s, extra),
-                voluntary_torque_nm: state.tone_torque_nm + extra_torque_of(s, extra),
-                attempting: true,
-            };
         }
     }
-    // relaxed (most ticks): the same formulas at extra = 0, precomputed
     SubjectOutput {
-        activation: params.relaxed_activation,
-        voluntary_torque_nm: state.tone_torque_nm + params.relaxed_extra_torque_nm,
-        attempting: false,
+        activation: activation_of(s, extra),
+        voluntary_torque_nm: state.tone_torque_nm + extra_torque_of(s, extra),
+        attempting: matches!(state.mode, SubjectMode::Attempt { .. }),
     }
 }
 
