@@ -197,9 +197,6 @@ pub struct ArmParams {
     /// e^{−(θ_max − θ_min)/w}: with it the two end-stop exponentials need one `exp` (see
     /// [`ArmParams::end_stop_torque`]).
     exp_span: f64,
-    /// 1/w of the end stops and 1/I (STEP-B: to be replaced by divisions).
-    inv_width: f64,
-    inv_inertia: f64,
 }
 
 impl ArmParams {
@@ -223,9 +220,7 @@ impl ArmParams {
         in_range("arm.end_stop_damping_s_per_rad", spec.end_stop_damping_s_per_rad, 0.0, 100.0, "in [0, 100] s/rad")?;
         in_range("arm.substeps", spec.substeps as f64, 1.0, 1000.0, "an integer in [1, 1000]")?;
         let exp_span = crate::math::exp(-(spec.theta_max_rad - spec.theta_min_rad) / spec.end_stop_width_rad);
-        let inv_width = 1.0 / spec.end_stop_width_rad;
-        let inv_inertia = 1.0 / spec.segment.inertia_kg_m2;
-        Ok(Self { spec, exp_span, inv_width, inv_inertia })
+        Ok(Self { spec, exp_span })
     }
 
     /// Validated segment from anthropometry (Winter 2009 Table 4.1), all other defaults.
@@ -293,8 +288,8 @@ impl ArmParams {
     #[inline]
     fn end_stop_exponentials(&self, theta_rad: f64) -> (f64, f64) {
         let s = &self.spec;
-        let lo = (s.theta_min_rad - theta_rad) * self.inv_width;
-        let hi = (theta_rad - s.theta_max_rad) * self.inv_width;
+        let lo = (s.theta_min_rad - theta_rad) / s.end_stop_width_rad;
+        let hi = (theta_rad - s.theta_max_rad) / s.end_stop_width_rad;
         let (near, far) = if lo >= hi { (lo, hi) } else { (hi, lo) };
         let e_near = bounded_exp(near);
         let e_far = if far < -40.0 {
@@ -311,7 +306,7 @@ impl ArmParams {
     #[inline]
     pub fn acceleration(&self, angle: &ElbowAngle, theta_dot_rad_per_s: f64, applied_torque_nm: f64) -> f64 {
         let gravity = self.spec.segment.gravity_torque_nm(angle);
-        (applied_torque_nm + self.passive_torque(angle.theta_rad, theta_dot_rad_per_s) - gravity) * self.inv_inertia
+        (applied_torque_nm + self.passive_torque(angle.theta_rad, theta_dot_rad_per_s) - gravity) / self.spec.segment.inertia_kg_m2
     }
 
     /// Mechanical energy `½ I θ̇² + m g lc (1 − cos θ)`, J (zero hanging at rest; end-stops excluded).

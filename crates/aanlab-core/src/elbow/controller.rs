@@ -657,13 +657,12 @@ pub fn min_jerk(theta_i: f64, theta_f: f64, duration_s: f64, t_s: f64) -> (f64, 
     if t_s >= duration_s {
         return (theta_f, 0.0, 0.0);
     }
-    let inv_d = 1.0 / duration_s; // STEP-B
-    let x = t_s * inv_d;
+    let x = t_s / duration_s;
     let x2 = x * x;
     let x3 = x2 * x;
     let s = x3 * (10.0 - 15.0 * x + 6.0 * x2);
-    let sd = 30.0 * x2 * (1.0 - 2.0 * x + x2) * inv_d;
-    let sdd = 60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) * (inv_d * inv_d);
+    let sd = 30.0 * x2 * (1.0 - 2.0 * x + x2) / duration_s;
+    let sdd = 60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) / (duration_s * duration_s);
     (theta_i + d * s, d * sd, d * sdd)
 }
 
@@ -1071,13 +1070,13 @@ impl ElbowController {
         let v_prev = s.v_filt;
         s.v_filt += alpha * (o.theta_dot_rad_s - s.v_filt);
         // on the first tick v_filt = v_prev = θ̇ (finite here), so this is the +0 of a start at rest
-        let a_raw = (s.v_filt - v_prev) * (1.0 / dt); // STEP-B
+        let a_raw = (s.v_filt - v_prev) / dt;
         s.prev_theta_dot = o.theta_dot_rad_s;
         s.has_prev = true;
         s.theta_ddot_est_rad_s2 += alpha * (a_raw - s.theta_ddot_est_rad_s2);
         s.lc_raw = o.load_cell_n;
         s.tau_m_exo_nm = path.moment_arm_m * o.load_cell_n; // E-Eq 2.4
-        s.cable_ff_rad_s = path.moment_arm_m * o.theta_dot_rad_s * (1.0 / p.cable.pulley_radius_m); // STEP-B
+        s.cable_ff_rad_s = path.moment_arm_m * o.theta_dot_rad_s / p.cable.pulley_radius_m;
         s.tau_m_fes_nm = p.arm.inverse_dynamics_nm(angle, 0.0) - s.tau_m_exo_nm; // E-Eq 2.10 (θ̈ = 0)
     }
 
@@ -1108,10 +1107,9 @@ impl ElbowController {
         s.fat_n += 1;
         let n = fat_window_n(p);
         if s.fat_n >= n {
-            // the window spans (n − 1) ticks
-            let inv_span = 1.0 / ((n - 1) as f64 * p.dt_s); // STEP-B
-            let mean_v = (theta - s.fat_theta0_rad) * inv_span;
-            let mean_a = (s.v_filt - s.fat_v0_rad_s) * inv_span;
+            let span_s = (n - 1) as f64 * p.dt_s; // the window spans n − 1 ticks
+            let mean_v = (theta - s.fat_theta0_rad) / span_s;
+            let mean_a = (s.v_filt - s.fat_v0_rad_s) / span_s;
             if mean_v.abs() < p.qs_velocity_max_rad_s && mean_a.abs() < p.qs_accel_max_rad_s2 {
                 s.quasi_static = true;
             } else {

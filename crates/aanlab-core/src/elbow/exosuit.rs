@@ -202,12 +202,6 @@ pub struct ExosuitParams {
     kp: f64,
     /// K_i of the velocity loop, N·m/rad.
     ki: f64,
-    /// 1/J, μ·wrap angle of the sheath and r_p/v_slip (taken out of the per-tick loop).
-    inv_inertia: f64,
-    friction_exponent: f64,
-    slip_gain: f64,
-    /// 1/ω_no-load of the torque–speed limit.
-    inv_no_load_speed: f64,
 }
 
 impl Default for ExosuitParams {
@@ -240,11 +234,7 @@ impl ExosuitParams {
         let j = spec.rotor_inertia_kg_m2 * spec.gear_ratio * spec.gear_ratio + spec.output_extra_inertia_kg_m2;
         let kp = j * spec.velocity_bandwidth_rad_per_s;
         let ki = spec.output_damping_nm_s_per_rad * spec.velocity_bandwidth_rad_per_s;
-        let inv_inertia = 1.0 / j;
-        let friction_exponent = spec.sheath_friction_coeff * spec.sheath_wrap_rad;
-        let slip_gain = spec.cable.pulley_radius_m / spec.sheath_slip_speed_m_per_s;
-        let inv_no_load_speed = 1.0 / spec.no_load_speed_rad_per_s;
-        Ok(Self { spec, inertia_kg_m2: j, kp, ki, inv_inertia, friction_exponent, slip_gain, inv_no_load_speed })
+        Ok(Self { spec, inertia_kg_m2: j, kp, ki })
     }
 
     /// The validated values.
@@ -280,7 +270,7 @@ impl ExosuitParams {
     /// Torque limit while motoring at output speed ω: `τ_peak max(0, 1 − |ω|/ω_0)`, N·m.
     #[inline]
     fn motoring_limit_nm(&self, speed_rad_per_s: f64) -> f64 {
-        self.spec.peak_torque_nm * (1.0 - crate::math::fabs(speed_rad_per_s) * self.inv_no_load_speed).max(0.0)
+        self.spec.peak_torque_nm * (1.0 - crate::math::fabs(speed_rad_per_s) / self.spec.no_load_speed_rad_per_s).max(0.0)
     }
 }
 
@@ -383,11 +373,10 @@ pub fn motor_side_tension_n(params: &ExosuitParams, tension_n: f64, speed_rad_pe
     if tension_n == 0.0 {
         return tension_n; // slack or detached cable: nothing to scale (skips tanh and exp)
     }
-    // smoothed sign of the sheath slip, tanh(y) = 1 − 2/(1 + e^{2y}) (one exponential instead of
-    // libm's tanh; absolute error ≲ 2e-16, all the capstan ratio needs)
-    let y = params.slip_gain * speed_rad_per_s;
-    let slip = 1.0 - 2.0 / (1.0 + crate::math::exp(2.0 * y));
-    tension_n * crate::math::exp(params.friction_exponent * slip)
+    let s = &params.spec;
+    // smoothed sign of the sheath's sliding speed r_p ω
+    let slip = crate::math::tanh(s.cable.pulley_radius_m * speed_rad_per_s / s.sheath_slip_speed_m_per_s);
+    tension_n * crate::math::exp(s.sheath_friction_coeff * s.sheath_wrap_rad * slip)
 }
 
 /// One motor/cable sub-step of length `h` at cable path `path` and elbow velocity `theta_dot`
@@ -420,7 +409,7 @@ fn substep(params: &ExosuitParams, state: &mut ExosuitState, enabled: bool, w_re
         state.integrator_rad = 0.0;
         0.0
     };
-    let acc = (tau - s.output_damping_nm_s_per_rad * w - r_p * t_mot) * params.inv_inertia;
+    let acc = (tau - s.output_damping_nm_s_per_rad * w - r_p * t_mot) / params.inertia_kg_m2;
     state.motor_speed_rad_per_s = w + h * acc;
     state.motor_angle_rad += h * state.motor_speed_rad_per_s;
     (tau, t_arm, t_mot, stretch)
@@ -439,11 +428,16 @@ pub fn step(params: &ExosuitParams, state: &mut ExosuitState, input: &ExosuitInp
     let w_ref = if input.speed_ref_rad_per_s.is_finite() { input.speed_ref_rad_per_s.clamp(-w0, w0) } else { 0.0 };
     let n = s.substeps.max(1);
     let h = dt_s / n as f64;
-    // the outputs are those of the first sub-step (the tensions acting over the arm's step)
-    let (tau0, t_arm, t_mot, stretch) = substep(params, state, input.enabled, w_ref, path, theta_dot, h);
-    let mut tau_sum = tau0;
-    for _ in 1..n {
-        tau_sum += substep(params, state, input.enabled, w_ref, path, theta_dot, h).0;
+    // the outputs are those of the first sub-step (the tensions acting over the arm's step), the
+    // motor torque the mean over the sub-steps
+    let (mut tau_sum, mut t_arm, mut t_mot, mut stretch) = (0.0, 0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (tau, ta, tm, st) = substep(params, state, input.enabled, w_ref, path, theta_dot, h);
+        if i == 0 {
+            (tau_sum, t_arm, t_mot, stretch) = (tau, ta, tm, st);
+        } else {
+            tau_sum += tau;
+        }
     }
     let motor_torque_nm = tau_sum / n as f64;
     ExosuitOutput {
