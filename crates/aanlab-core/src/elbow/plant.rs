@@ -413,3 +413,74 @@ impl SimulatedDevice for SimulatedElbow<'_> {
         self.t_s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::elbow::session::{ElbowSession, ElbowSessionSpec};
+    use crate::elbow::controller::Condition;
+
+    fn params() -> ElbowPlantParams {
+        *ElbowSession::new(ElbowSessionSpec::for_study(0, 5, Condition::Hybrid, 1)).unwrap().plant()
+    }
+
+    /// Through the seam: `read` reports the sensors (the true angle until the NaN-angle fault,
+    /// which changes only the reading), `write` + `advance` move the physics: a stimulation
+    /// train flexes the relaxed arm (exosuit off), a zero command lets it settle back.
+    #[test]
+    fn the_device_reads_its_sensors_and_advances_its_physics() {
+        let p = params();
+        let mut d = SimulatedElbow::new(&p, [1, 2, 3, 4], true);
+        let cmd = ElbowCommand { pw_us: 400.0, ..ElbowCommand::OFF };
+        let mut peak: f64 = 0.0;
+        for _ in 0..1500 {
+            let obs = d.read();
+            assert_eq!(obs.theta_rad.to_bits(), d.arm().theta_rad.to_bits());
+            assert!(obs.stim_ack);
+            d.write(&cmd);
+            d.advance(p.dt_s);
+            peak = peak.max(d.arm().theta_rad);
+        }
+        assert_eq!(d.ticks(), 1500);
+        assert!((d.time_s() - 1.5).abs() < 1e-12);
+        assert!(peak > 0.5, "a 400-µs train flexes the arm: peak {peak} rad");
+        assert!(d.fes_torque_nm() > 0.0 && d.stim_pw_us() == 400.0);
+        d.inject(Injection::NanAngle);
+        d.inject(Injection::LostStimulator);
+        let obs = d.read();
+        assert!(obs.theta_rad.is_nan() && d.arm().theta_rad.is_finite() && !obs.stim_ack);
+        // the link is lost: the stimulator keeps the last PW until its watchdog stops it
+        d.write(&ElbowCommand::OFF);
+        for _ in 0..(p.stim_watchdog_s / p.dt_s) as usize + 2 {
+            d.advance(p.dt_s);
+        }
+        assert_eq!(d.stim_pw_us(), 0.0);
+        d.clear_injections();
+        assert!(d.read().theta_rad.is_finite() && d.read().stim_ack);
+    }
+
+    /// The exosuit acts only while worn, and in the FES condition its cable is slack (no torque,
+    /// the load cell reads 0).
+    #[test]
+    fn the_exosuit_pulls_only_when_worn_and_powered() {
+        let p = params();
+        let pull = ElbowCommand { motor_velocity_rad_s: 3.0, motor_enabled: true, motor_torque_limit_nm: 9.0, ..ElbowCommand::OFF };
+        for powered in [true, false] {
+            let mut d = SimulatedElbow::new(&p, [1, 2, 3, 4], powered);
+            d.write(&pull);
+            d.advance(p.dt_s);
+            assert_eq!(d.exosuit().elbow_torque_nm, 0.0, "not worn");
+            d.don_exosuit(2.0);
+            for _ in 0..500 {
+                d.write(&pull);
+                d.advance(p.dt_s);
+            }
+            if powered {
+                assert!(d.exosuit().elbow_torque_nm > 0.1 && d.read().load_cell_n > 1.0);
+            } else {
+                assert_eq!(d.exosuit().elbow_torque_nm, 0.0);
+                assert_eq!(d.read().load_cell_n, 0.0);
+            }
+        }
+    }
+}
