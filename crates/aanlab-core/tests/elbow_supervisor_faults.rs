@@ -37,7 +37,7 @@ fn controller_with(condition: Condition, change: impl FnOnce(&mut ElbowControlle
 
 /// Cable length between the suit's anchors L(θ) (m), E-Eq 2.4's geometry.
 fn cable_length_m(theta_rad: f64) -> f64 {
-    params().cable_length_m(theta_rad)
+    params().cable.length_m(theta_rad)
 }
 
 /// The supervisor limits of [`params`] the tests use, durations in ticks.
@@ -81,7 +81,7 @@ fn limits() -> Limits {
         slack_force_n: p.slack_force_n,
         slack_ticks: ticks(p.slack_duration_s),
         slack_min_ref_nm: p.slack_min_ref_nm,
-        pulley_radius_m: p.pulley_radius_m,
+        pulley_radius_m: p.cable.pulley_radius_m,
         load_cell_alpha: p.dt_s / (p.load_cell_filter_tau_s + p.dt_s),
         ack_ticks: ticks(p.ack_timeout_s),
         release_ticks: ticks(p.release_duration_s),
