@@ -592,14 +592,20 @@ fn slack_latches_once_the_reel_in_exceeds_the_cable_the_motion_took_up() {
 
 #[test]
 fn slack_needs_the_exosuit_to_pull_more_than_the_bound() {
-    // with the bound at 0 N·m: the extended arm (no gravity torque, reference exactly 0) is on
-    // the bound, so not a fault; slightly flexed, it is
+    // the bound is strict: with `slack_min_ref_nm` set to exactly the reference the static arm
+    // at 30° gets (80 % of its gravity torque, the same every tick), the slack is not a fault;
+    // with the bound just below, it is
     let l = limits();
-    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.slack_min_ref_nm = 0.0));
-    assert_eq!(r.run(2 * l.slack_ticks, &obs(0.0, 0.0, 0.0)), None);
-    assert_eq!(r.c.state().tau_ref_exo_nm, 0.0);
-    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.slack_min_ref_nm = 0.0));
-    assert!(r.run(2 * l.slack_ticks, &obs(0.05, 0.0, 0.0)).is_some());
+    let theta = 30f64.to_radians();
+    let mut probe = Rig::new(Condition::Exo);
+    probe.run(2, &obs(theta, 0.0, TENSION_N));
+    let tau_ref = probe.c.state().tau_ref_exo_nm;
+    assert!(tau_ref > 1.0, "{tau_ref}");
+    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.slack_min_ref_nm = tau_ref));
+    assert_eq!(r.run(2 * l.slack_ticks, &obs(theta, 0.0, 0.0)), None);
+    assert_eq!(r.c.state().tau_ref_exo_nm, tau_ref);
+    let mut r = Rig::with(controller_with(Condition::Exo, |p| p.slack_min_ref_nm = tau_ref * (1.0 - 1e-9)));
+    assert!(r.run(2 * l.slack_ticks, &obs(theta, 0.0, 0.0)).is_some());
     assert_latched(&r, FaultCode::CableSlack);
 }
 

@@ -406,10 +406,12 @@ fn non_finite_command_latches_non_finite_command() {
             assert_latched(&s, &out, FaultCode::NonFiniteCommand, 1.0);
         }
     }
-    // huge but finite: saturated, not a fault
-    let c = command(Vec2::new(-1.5e308, 1.5e308), Vec2::new(1.5e308, -1.5e308), Vec2::new(1.5e308, -1.5e308));
-    let (_, out) = one_tick(SupervisorParams::default(), 1.0, &obs(1.0), &c);
-    assert!(!out.safe_state && out.fault == FaultCode::None && out.saturated, "{out:?}");
+    // huge but finite: saturated, not a fault (also when the fast path's sum overflows)
+    for huge in [Vec2::new(-1.5e308, 1.5e308), Vec2::new(1.5e308, 1.5e308)] {
+        let c = command(huge, huge, huge);
+        let (_, out) = one_tick(SupervisorParams::default(), 1.0, &obs(1.0), &c);
+        assert!(!out.safe_state && out.fault == FaultCode::None && out.saturated, "{out:?}");
+    }
 }
 
 // ---------------------------------------------------------------- FaultCode::AnkleDeviation
