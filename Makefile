@@ -48,7 +48,7 @@ bench: setup
 #                         the supervisor's functions in that file
 GAIT_SUPERVISOR     ?= crates/aanlab-core/src/safety.rs
 GAIT_SUPERVISOR_TESTS ?= --test gait_supervisor_faults
-ELBOW_SUPERVISOR    ?= crates/aanlab-core/src/elbow/controller.rs
+ELBOW_SUPERVISOR    ?= crates/aanlab-core/src/elbow/supervisor.rs
 ELBOW_SUPERVISOR_RE ?= ElbowController::(check_inputs|latch)
 ELBOW_SUPERVISOR_TESTS ?= --test elbow_supervisor_faults
 #   HYBRID_AAN / HYBRID_AAN_RE  the device path of the hybrid AAN (L-Eq 17-23: the off-diagonal

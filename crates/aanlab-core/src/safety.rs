@@ -123,7 +123,7 @@ pub struct Supervisor {
 
 /// `x.clamp(-l, l)` without `f64::clamp`'s `min <= max` assertion (the limits are validated
 /// > 0); the same comparisons, so the same result (NaN stays NaN).
-#[inline(always)]
+#[inline]
 fn clamp_sym(x: f64, l: f64) -> f64 {
     if x < -l {
         -l
@@ -151,27 +151,19 @@ impl Supervisor {
         self.state.last_obs_t_s = f64::NEG_INFINITY;
     }
 
-    #[inline(always)]
+    #[inline]
     fn detect(&self, t_s: f64, obs: &GaitObservation, cmd: &GaitCommand) -> FaultCode {
         let p = &self.params;
-        // Finiteness of all inputs in one branch. Fast path: the plain sum is finite whenever
-        // every input is (a NaN or ±∞ makes it NaN or ±∞); only a non-finite sum — a non-finite
-        // input, or finite inputs that overflow — pays for the exact test, where `0·v` is 0 for
-        // every finite v and NaN for ±∞ or NaN (no overflow possible).
-        let o = |v: &Option<Vec2>| v.unwrap_or(Vec2::zeros());
-        let (xr, xdr, ti, fi) = (o(&obs.x_ref), o(&obs.xd_ref), o(&obs.tau_interaction_nm), o(&obs.f_interaction_n));
-        let sum = ((obs.q + obs.qd) + (obs.q_ref + obs.qd_ref)) + ((xr + xdr) + (ti + fi));
-        let s = (t_s + obs.t_s + obs.phase) + (sum.x + sum.y);
-        if s - s != 0.0 {
-            let z = |v: &Vec2| 0.0 * v.x + 0.0 * v.y;
-            let zero = 0.0 * t_s + 0.0 * obs.t_s + 0.0 * obs.phase
-                + (z(&obs.q) + z(&obs.qd)) + (z(&obs.q_ref) + z(&obs.qd_ref))
-                + (z(&xr) + z(&xdr)) + (z(&ti) + z(&fi));
-            // (a precomputed `obs.jacobian` / `obs.tau_comp_nm` reaches the command's `x` /
-            // `tau_nm`, checked below)
-            if zero != 0.0 {
-                return FaultCode::NonFiniteInput;
-            }
+        // every input finite (the optional measurements where present)
+        let finite = |v: &Vec2| v.x.is_finite() && v.y.is_finite();
+        let optional_finite = |v: &Option<Vec2>| v.as_ref().is_none_or(finite);
+        let inputs_finite = t_s.is_finite()
+            && obs.t_s.is_finite()
+            && obs.phase.is_finite()
+            && [obs.q, obs.qd, obs.q_ref, obs.qd_ref].iter().all(finite)
+            && [obs.x_ref, obs.xd_ref, obs.tau_interaction_nm, obs.f_interaction_n].iter().all(optional_finite);
+        if !inputs_finite {
+            return FaultCode::NonFiniteInput;
         }
         if t_s - obs.t_s > p.stale_timeout_s || obs.t_s < self.state.last_obs_t_s {
             return FaultCode::StaleInput;
@@ -190,14 +182,8 @@ impl Supervisor {
                 return FaultCode::InteractionForce;
             }
         }
-        // the same two-stage finiteness test for the command
-        let c = (cmd.tau_nm + cmd.x) + cmd.x_ref;
-        let s = c.x + c.y;
-        if s - s != 0.0 {
-            let z = |v: &Vec2| 0.0 * v.x + 0.0 * v.y;
-            if (z(&cmd.tau_nm) + z(&cmd.x) + z(&cmd.x_ref)) != 0.0 {
-                return FaultCode::NonFiniteCommand;
-            }
+        if ![cmd.tau_nm, cmd.x, cmd.x_ref].iter().all(finite) {
+            return FaultCode::NonFiniteCommand;
         }
         let dx = cmd.x_ref - cmd.x;
         if dx.x * dx.x + dx.y * dx.y > p.max_ankle_deviation_m * p.max_ankle_deviation_m {
@@ -207,7 +193,7 @@ impl Supervisor {
     }
 
     /// Check and limit one command at supervisor time `t_s` (s). Allocation free.
-    #[inline(always)]
+    #[inline]
     pub fn filter(&mut self, t_s: f64, obs: &GaitObservation, cmd: &GaitCommand) -> SafeCommand {
         let fault = self.detect(t_s, obs, cmd);
         if fault != FaultCode::None {

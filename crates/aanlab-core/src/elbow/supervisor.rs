@@ -73,12 +73,8 @@ impl ElbowController {
         let p = &self.params;
         let dt = p.dt_s;
         let half = 0.5 * dt;
-        // all five finite ⇔ the sum of their (x − x) is 0 (each is +0, or NaN for ±∞ and NaN):
-        // one test instead of five
-        #[allow(clippy::eq_op)] // x − x on purpose
-        let z = (o.theta_rad - o.theta_rad) + (o.theta_dot_rad_s - o.theta_dot_rad_s) + (o.load_cell_n - o.load_cell_n)
-            + (o.motor_velocity_rad_s - o.motor_velocity_rad_s) + (o.motor_torque_nm - o.motor_torque_nm);
-        if !(z == 0.0) {
+        let readings = [o.theta_rad, o.theta_dot_rad_s, o.load_cell_n, o.motor_velocity_rad_s, o.motor_torque_nm];
+        if !readings.iter().all(|x| x.is_finite()) {
             return self.latch(FaultCode::NonFiniteInput, ev);
         }
         if o.theta_rad < p.theta_min_rad || o.theta_rad > p.theta_max_rad {
