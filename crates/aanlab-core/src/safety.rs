@@ -14,7 +14,7 @@
 //! live in [`SupervisorState`]; nothing panics or prints.
 use crate::error::{positive, ParamError};
 use crate::gait::impedance::{GaitCommand, GaitObservation};
-use crate::math::Vec2;
+use crate::math::{all_finite2, Vec2};
 
 /// Why the supervisor went to the safe state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -155,12 +155,11 @@ impl Supervisor {
     fn detect(&self, t_s: f64, obs: &GaitObservation, cmd: &GaitCommand) -> FaultCode {
         let p = &self.params;
         // every input finite (the optional measurements where present)
-        let finite = |v: &Vec2| v.x.is_finite() && v.y.is_finite();
-        let optional_finite = |v: &Option<Vec2>| v.as_ref().is_none_or(finite);
+        let optional_finite = |v: &Option<Vec2>| v.as_ref().is_none_or(all_finite2);
         let inputs_finite = t_s.is_finite()
             && obs.t_s.is_finite()
             && obs.phase.is_finite()
-            && [obs.q, obs.qd, obs.q_ref, obs.qd_ref].iter().all(finite)
+            && [obs.q, obs.qd, obs.q_ref, obs.qd_ref].iter().all(all_finite2)
             && [obs.x_ref, obs.xd_ref, obs.tau_interaction_nm, obs.f_interaction_n].iter().all(optional_finite);
         if !inputs_finite {
             return FaultCode::NonFiniteInput;
@@ -182,7 +181,7 @@ impl Supervisor {
                 return FaultCode::InteractionForce;
             }
         }
-        if ![cmd.tau_nm, cmd.x, cmd.x_ref].iter().all(finite) {
+        if ![cmd.tau_nm, cmd.x, cmd.x_ref].iter().all(all_finite2) {
             return FaultCode::NonFiniteCommand;
         }
         let dx = cmd.x_ref - cmd.x;

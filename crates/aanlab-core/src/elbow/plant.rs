@@ -137,10 +137,8 @@ pub struct SimulatedElbow<'a> {
     stim_pw_us: f64,
     stim_since_cmd_s: f64,
     stim_link_lost: bool,
-    /// The current train's torque factor (1 without scatter), whether the stimulator delivered on
-    /// the previous tick (a train starts on 0 → > 0), and their stream.
+    /// The current train's torque factor (1 without scatter) and its stream.
     train_gain: f64,
-    stim_was_on: bool,
     train_rng: Rng,
     train_gauss: Gauss,
     /// Time the idle muscle has not been integrated yet, s (see [`IDLE_STEP_S`]).
@@ -181,7 +179,6 @@ impl<'a> SimulatedElbow<'a> {
             stim_since_cmd_s: 0.0,
             stim_link_lost: false,
             train_gain: 1.0,
-            stim_was_on: false,
             train_rng: Rng::new(train_seed),
             train_gauss: Gauss::new(),
             idle_s: 0.0,
@@ -295,6 +292,8 @@ impl<'a> SimulatedElbow<'a> {
     /// torque factor, lognormal with mean 1 (E[e^{σz − σ²/2}] = 1). Returns the pulse to deliver.
     #[inline]
     fn stimulate(&mut self, dt: f64) -> Option<Pulse> {
+        // a train starts when the delivered PW goes from 0 to > 0
+        let was_on = self.stim_pw_us > 0.0;
         if !self.stim_link_lost {
             self.stim_pw_us = clamp_pw_us(self.command.pw_us);
             self.stim_since_cmd_s = 0.0;
@@ -306,11 +305,10 @@ impl<'a> SimulatedElbow<'a> {
         }
         let stim_on = self.stim_pw_us > 0.0;
         let sigma = self.p.train_sigma;
-        if stim_on && !self.stim_was_on && sigma > 0.0 {
+        if stim_on && !was_on && sigma > 0.0 {
             let z = self.train_gauss.next(&mut self.train_rng);
             self.train_gain = crate::math::exp(sigma * z - 0.5 * sigma * sigma);
         }
-        self.stim_was_on = stim_on;
         if stim_on && self.pulse_phase == 0 { Pulse::new(self.stim_pw_us * 1e-6, self.p.current_amp).ok() } else { None }
     }
 

@@ -39,7 +39,7 @@
 //! Allocation-free: the loop allocates nothing; records go to an [`ElbowSink`] (the test
 //! `tests/elbow_session_no_alloc.rs` counts allocations).
 use crate::device::{Device, SimulatedDevice};
-use crate::elbow::controller::{Condition, ElbowCommand, ElbowController, ElbowControllerParams, ElbowControllerState, EventBuf, EventKind, FaultCode, Phase};
+use crate::elbow::controller::{Condition, ElbowCommand, ElbowController, ElbowControllerParams, ElbowControllerState, ElbowEvent, EventBuf, EventKind, FaultCode, Phase};
 use crate::elbow::ding2007::{AdvanceConsts, Ding2007Params, Ding2007Spec, Ding2007State};
 use crate::elbow::exosuit::{ExosuitParams, ExosuitSpec};
 use crate::elbow::fes_charge::{fit_fes_curve, CalLevel, CalibrationParams, CalibrationSweep, FesCurve, MAX_CAL_LEVELS, PW_LIMIT_US};
@@ -642,6 +642,13 @@ impl ElbowSession {
 
     /// Tick record of a sweep (no controller, no exosuit).
     fn sweep_tick(device: &SimulatedElbow<'_>, segment: Segment, pw_cmd_us: f64) -> ElbowTick {
+        Self::plant_tick(device, segment, pw_cmd_us, device.dynamic_arm_torque_nm())
+    }
+
+    /// The columns every segment records from the plant's truth: time, true and measured angle
+    /// (the same outside the trial), the torques acting on the arm (`tau_act_nm` = the dynamic
+    /// arm torque), the stimulator and the muscle states. The rest stays at its default.
+    fn plant_tick(device: &SimulatedElbow<'_>, segment: Segment, pw_cmd_us: f64, tau_act_nm: f64) -> ElbowTick {
         let (arm, m) = (device.arm(), device.muscle());
         ElbowTick {
             t_s: device.time_s(),
@@ -651,7 +658,7 @@ impl ElbowSession {
             theta_meas_rad: arm.theta_rad,
             theta_ref_rad: f64::NAN,
             theta_target_rad: f64::NAN,
-            tau_act_n_m: device.dynamic_arm_torque_nm(),
+            tau_act_n_m: tau_act_nm,
             tau_fes_n_m: device.fes_torque_nm(),
             tau_vol_n_m: device.subject().voluntary_torque_nm,
             pw_cmd_us,
@@ -783,7 +790,7 @@ impl ElbowSession {
     #[inline]
     fn controller_events(&self, tr: &mut Trial, device: &mut SimulatedElbow<'_>, events: &EventBuf, sink: &mut dyn ElbowSink) {
         for e in events.as_slice() {
-            let te = tr.t0 + (e.t_s - tr.t0_ctl);
+            let te = Self::session_time(tr, e);
             match e.kind {
                 EventKind::Intention { triggered_rad, .. } => {
                     tr.cur_rep = tr.next_rep;
@@ -810,9 +817,19 @@ impl ElbowSession {
                 EventKind::Fault { .. } => tr.fault_at = te,
                 _ => {}
             }
-            let (code, a, b, c) = event_values(&e.kind);
-            sink.event(&ElbowEventRecord { t_s: te, segment: Segment::Trial.code(), rep: tr.cur_rep, code, a, b, c });
+            Self::record_controller_event(tr, e, sink);
         }
+    }
+
+    /// Session time (s) of a controller event (the controller's clock starts at the trial).
+    fn session_time(tr: &Trial, e: &ElbowEvent) -> f64 {
+        tr.t0 + (e.t_s - tr.t0_ctl)
+    }
+
+    /// One controller event to the sink, in session time, for the current repetition.
+    fn record_controller_event(tr: &Trial, e: &ElbowEvent, sink: &mut dyn ElbowSink) {
+        let (code, a, b, c) = event_values(&e.kind);
+        sink.event(&ElbowEventRecord { t_s: Self::session_time(tr, e), segment: Segment::Trial.code(), rep: tr.cur_rep, code, a, b, c });
     }
 
     /// Record: phase transitions — the end of a repetition (Extension → Break), a flexion's gain.
@@ -930,36 +947,21 @@ impl ElbowSession {
     #[inline]
     fn trial_tick(tr: &Trial, device: &SimulatedElbow<'_>, theta_meas: f64, cs: &ControllerView, cmd: &ElbowCommand, in_traj: bool,
                   tau_act: f64) -> ElbowTick {
-        let (arm, m, x, emg, so) = (device.arm(), device.muscle(), device.exosuit(), device.emg(), device.subject());
+        let (x, emg) = (device.exosuit(), device.emg());
         ElbowTick {
-            t_s: device.time_s(),
-            segment: Segment::Trial.code(),
             rep: tr.cur_rep,
             phase: cs.phase.code(),
             in_trajectory: in_traj,
-            theta_rad: arm.theta_rad,
-            theta_dot_rad_s: arm.theta_dot_rad_per_s,
             theta_meas_rad: theta_meas,
             theta_ref_rad: cs.theta_d_rad,
             theta_target_rad: cs.theta_ref_rad,
             tau_ref_tot_n_m: cs.tau_ref_tot_nm,
             tau_ref_fes_n_m: cs.tau_ref_fes_nm,
             tau_ref_exo_n_m: cs.tau_ref_exo_nm,
-            tau_act_n_m: tau_act,
-            tau_fes_n_m: device.fes_torque_nm(),
             tau_exo_n_m: x.elbow_torque_nm,
-            tau_vol_n_m: so.voluntary_torque_nm,
             tau_spasm_n_m: device.involuntary_torque_nm(),
             tau_m_exo_n_m: cs.tau_m_exo_nm,
             tau_m_fes_n_m: cs.tau_m_fes_nm,
-            pw_cmd_us: cmd.pw_us,
-            pw_stim_us: device.stim_pw_us(),
-            pulse: device.pulse_delivered(),
-            force_n: m.force_n,
-            a_n_per_s: m.a_n_per_s,
-            tau1_s: m.tau1_s,
-            km: m.km,
-            fitness: m.fitness,
             gain_fes: cs.gain_fes,
             pw_offset_us: cs.pw_offset_us,
             tension_n: x.tension_n,
@@ -972,8 +974,8 @@ impl ElbowSession {
             motor_power_w: x.motor_power_w,
             emg_uv: emg.emg_uv,
             emg_available: emg.available,
-            activation: so.activation,
             fault_code: cs.fault.map_or(0, |c| c.code()),
+            ..Self::plant_tick(device, Segment::Trial, cmd.pw_us, tau_act)
         }
     }
 
@@ -1004,8 +1006,7 @@ impl ElbowSession {
                 tr.next_rep = tr.cur_rep + 1;
             }
             for e in ctl.reset_fault().as_slice() {
-                let (code, a, b, c) = event_values(&e.kind);
-                sink.event(&ElbowEventRecord { t_s: tr.t0 + (e.t_s - tr.t0_ctl), segment: Segment::Trial.code(), rep: tr.cur_rep, code, a, b, c });
+                Self::record_controller_event(tr, e, sink);
             }
             device.relax();
             tr.was_attempting = false;

@@ -1,7 +1,5 @@
 //! What a session records: one row per tick ([`ElbowTick`]), one per repetition ([`ElbowRep`]),
 //! timestamped events ([`ElbowEventRecord`]), and the [`ElbowSink`]s that receive them.
-#[allow(unused_imports)] // named by the docs
-use crate::elbow::{controller::Phase, plant::Injection};
 
 /// Segment of a session.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -34,7 +32,7 @@ pub struct ElbowTick {
     pub segment: u8,
     /// Repetition (1-based; 0 before the first flexion and outside the trial).
     pub rep: u32,
-    /// [`Phase::code`] of the controller after this tick's step (calibration / post-test: 0).
+    /// [`crate::elbow::controller::Phase::code`] of the controller after this tick's step (calibration / post-test: 0).
     pub phase: u8,
     /// Inside the 3-s minimum-jerk window of a flexion (E-Sec 3.2.1).
     pub in_trajectory: bool,
@@ -171,7 +169,7 @@ pub struct ElbowRep {
 /// Kinds of [`ElbowEventRecord`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ElbowEventCode {
-    /// State-machine transition: a = from, b = to ([`Phase::code`]).
+    /// State-machine transition: a = from, b = to ([`crate::elbow::controller::Phase::code`]).
     Phase = 1,
     /// Intention: a = triggered angle (rad), b = target (rad), c = EMG peak / EMG_mean.
     Intention = 2,
@@ -197,7 +195,7 @@ pub enum ElbowEventCode {
     PostTest = 12,
     /// Subject attempt: a = requested deg, b = aimed EMG ratio.
     Attempt = 13,
-    /// Injected fault begins: a = which ([`Injection::code`]: 1 NaN angle, 2 stuck load cell,
+    /// Injected fault begins: a = which ([`crate::elbow::plant::Injection::code`]: 1 NaN angle, 2 stuck load cell,
     /// 3 lost stimulator, 4 slack cable, 5 spasm).
     Injected = 14,
 }

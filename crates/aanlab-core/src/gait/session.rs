@@ -46,11 +46,11 @@ use crate::gait::device::{GaitSensors, GaitTorqueCommand, PlantStep, SimulatedGa
 use crate::gait::hybrid_aan::{swing_window, MAX_SWING_WINDOWS};
 use crate::gait::impedance::{Compensation, ControlMode, GaitController, GaitControllerParams, GaitControllerSnapshot, GaitObservation};
 use crate::gait::joint_aan::{joint_window, JOINT_WINDOWS};
-use crate::gait::kinematics::{ankle_position, jacobian, shank_point, LegGeometry};
+use crate::gait::kinematics::{ankle_position, jacobian, shank_point, LegGeometry, LegPose};
 use crate::gait::leg::{LegParams, SegmentParams};
 use crate::gait::reference::ReferenceGait;
 use crate::gait::subject::{self, SubjectParams};
-use crate::math::{sym_eig2, Mat2, Vec2};
+use crate::math::{all_finite2, sym_eig2, Mat2, Vec2};
 use crate::safety::{FaultCode, Supervisor, SupervisorParams};
 
 /// Which controller drives the orthosis.
@@ -186,8 +186,8 @@ pub fn reference_belt_height(g: &LegGeometry, reference: &ReferenceGait) -> f64 
     let mut lowest = f64::INFINITY;
     for i in 0..n {
         let p = sf * i as f64 / n as f64;
-        let q = reference.sample_phase(p).q;
-        let h = shank_point(g, &q, &g.heel_m).y.min(shank_point(g, &q, &g.toe_m).y);
+        let pose = LegPose::new(&reference.sample_phase(p).q);
+        let h = shank_point(g, &pose, &g.heel_m).y.min(shank_point(g, &pose, &g.toe_m).y);
         lowest = lowest.min(h);
     }
     lowest
@@ -556,7 +556,8 @@ impl RefTick {
     fn at(params: &GaitSessionParams, t: f64) -> Self {
         let r = params.reference.sample(t);
         let g = &params.plant.geometry;
-        let j = jacobian(g, &r.q);
+        let pose = LegPose::new(&r.q);
+        let j = jacobian(g, &pose);
         // the same expressions as the controller's `swing_window_of` and the loop's statistics
         let csf = params.controller_params.stance_fraction;
         let n_win = params.controller_params.hybrid_aan.n_windows;
@@ -568,7 +569,7 @@ impl RefTick {
             in_swing: r.in_swing,
             q: r.q,
             qd: r.qd,
-            x: ankle_position(g, &r.q),
+            x: ankle_position(g, &pose),
             xd: j * r.qd,
             mid_swing: (0.25..=0.75).contains(&((p - sf) / (1.0 - sf))),
             swing_window: sw,
@@ -802,7 +803,7 @@ impl GaitSession {
             self.tick_in_cycle = 0;
         }
         let (q, qd) = self.device.state();
-        if !(q.x.is_finite() && q.y.is_finite() && qd.x.is_finite() && qd.y.is_finite()) {
+        if !(all_finite2(&q) && all_finite2(&qd)) {
             return Some(RunEnd::Diverged);
         }
         if out.safe_state && self.params.stop_on_fault {
